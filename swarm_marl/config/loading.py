@@ -1,0 +1,169 @@
+"""YAML loading, bare-name resolution and `key.sub=value` overrides."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from swarm_marl.config.schema import ScenarioConfig
+from swarm_marl.paths import available_names, resolve_config_path
+
+
+class ConfigError(ValueError):
+    """A configuration problem; the message names the key and what is allowed."""
+
+
+def read_yaml(path: Path) -> dict[str, Any]:
+    """Read a YAML mapping, with a clear error for anything else."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: top level must be a mapping, got {type(data).__name__}")
+    return data
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Split `"a.b.0.c=value"` into its key path and a YAML-parsed value."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"override {text!r}: expected key.sub=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"override {text!r}: value is not valid YAML: {exc}") from exc
+    return key.split("."), value
+
+
+def _set_path(data: dict[str, Any], path: list[str], value: Any, model: type[BaseModel]) -> None:
+    """Set `data[path] = value`, checking each key against the schema as it goes."""
+    node: Any = data
+    node_model: type[BaseModel] | None = model
+    dotted = ".".join(path)
+    for depth, key in enumerate(path):
+        last = depth == len(path) - 1
+        if isinstance(node, list):
+            if not key.isdigit() or int(key) >= len(node):
+                raise ConfigError(
+                    f"override {dotted}: index {key!r} out of range 0..{len(node) - 1}"
+                )
+            if last:
+                node[int(key)] = value
+            else:
+                node = node[int(key)]
+            continue
+        if node_model is not None and key not in node_model.model_fields:
+            allowed = ", ".join(sorted(node_model.model_fields))
+            where = ".".join(path[:depth]) or "top level"
+            raise ConfigError(
+                f"override {dotted}: unknown key {key!r} at {where}; allowed: {allowed}"
+            )
+        if last:
+            node[key] = value
+            return
+        if not isinstance(node.get(key), (dict, list)):
+            node[key] = {}
+        node_model = _sub_model(node_model, key)
+        node = node[key]
+
+
+def _sub_model(model: type[BaseModel] | None, key: str) -> type[BaseModel] | None:
+    """The schema class of field `key`, when it is a plain nested section."""
+    if model is None:
+        return None
+    annotation = model.model_fields[key].annotation
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    return None  # lists and free-form dicts (strategy params) are checked at validation
+
+
+def apply_overrides(
+    data: Mapping[str, Any], overrides: Iterable[str] | Mapping[str, Any], model: type[BaseModel]
+) -> dict[str, Any]:
+    """Return a copy of `data` with overrides applied (`"k.s=v"` strings or `{k.s: v}`)."""
+    result = copy.deepcopy(dict(data))
+    items = overrides.items() if isinstance(overrides, Mapping) else map(parse_override, overrides)
+    for key, value in items:
+        path = key.split(".") if isinstance(key, str) else key
+        _set_path(result, path, value, model)
+    return result
+
+
+def format_validation_error(source: str, exc: ValidationError) -> str:
+    """One line per problem: `source: dotted.key: message (got value)`."""
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(part) for part in err["loc"]) or "top level"
+        got = f" (got {err['input']!r})" if err["type"] != "missing" else ""
+        lines.append(f"{source}: {loc}: {err['msg']}{got}")
+    return "\n".join(lines)
+
+
+def validate_config(model: type[BaseModel], data: Mapping[str, Any], source: str) -> Any:
+    """Build `model` from `data`, turning pydantic errors into a readable ConfigError."""
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(source, exc)) from None
+
+
+def _deep_merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, Any]:
+    """`base` updated by `update`; nested mappings merge, anything else replaces."""
+    merged = dict(base)
+    for key, value in update.items():
+        if isinstance(value, Mapping) and isinstance(merged.get(key), dict):
+            merged[key] = _deep_merge(merged[key], value)
+        else:
+            merged[key] = copy.deepcopy(value)
+    return merged
+
+
+def read_scenario_data(name_or_path: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Raw scenario mapping from a file, following `extends: <name or path>` chains."""
+    path = resolve_config_path("envs", name_or_path)
+    if path is None:
+        names = ", ".join(available_names("envs")) or "(none)"
+        raise ConfigError(f"unknown scenario {str(name_or_path)!r}; available: {names}")
+    if str(path) in _seen:
+        raise ConfigError(f"{path}: extends chain loops: {' -> '.join(_seen)}")
+    data = read_yaml(path)
+    data.setdefault("name", path.stem)
+    base_name = data.pop("extends", None)
+    if base_name is None:
+        return data
+    if not isinstance(base_name, str):
+        raise ConfigError(f"{path}: extends must be a scenario name or path, got {base_name!r}")
+    base = read_scenario_data(base_name, (*_seen, str(path)))
+    base.pop("description", None)
+    return _deep_merge(base, data)
+
+
+def load_scenario(
+    scenario: str | Path | Mapping[str, Any] | ScenarioConfig,
+    overrides: Iterable[str] | Mapping[str, Any] = (),
+) -> ScenarioConfig:
+    """Load a scenario by bare name (`paper_s1`), YAML path, mapping or config object.
+
+    A scenario file may start from another with `extends: <name>`; its keys then
+    deep-merge over the base (mappings merge, lists and values replace).
+
+    Overrides use dotted keys (`engagement.kill_probability=0.5`, list items by index:
+    `commander.spawn.0.count=80`).
+    """
+    if isinstance(scenario, ScenarioConfig):
+        data, source = scenario.model_dump(), scenario.name
+    elif isinstance(scenario, Mapping):
+        data, source = dict(scenario), str(scenario.get("name", "scenario"))
+    else:
+        data, source = read_scenario_data(scenario), str(scenario)
+    data = apply_overrides(data, overrides, ScenarioConfig)
+    return validate_config(ScenarioConfig, data, source)

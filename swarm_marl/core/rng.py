@@ -1,0 +1,126 @@
+"""Per-environment random streams for a batch of B environments, fully vectorised.
+
+`torch.Generator` is one stream per object, so B independent streams would need a
+Python loop over environments on every draw. Instead each environment owns a 32-bit
+key and a draw counter; a draw hashes `(key, counter, element index)` with an
+integer mixer. Consequences:
+
+* environment b's numbers depend only on its own seed and its own draw history, never
+  on the batch size or on the other environments (batch entries are independent);
+* a partial reset re-keys just the chosen environments;
+* results are identical on every device (integer arithmetic).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch
+
+_MASK32 = 0xFFFFFFFF
+_GOLDEN = 0x9E3779B9
+
+
+def mix32(x: torch.Tensor) -> torch.Tensor:
+    """Bijective 32-bit integer hash (`lowbias32`), on int64 tensors holding uint32 values."""
+    x = x & _MASK32
+    x = x ^ (x >> 16)
+    x = (x * 0x7FEB352D) & _MASK32  # products wrap mod 2**64; the low 32 bits stay exact
+    x = x ^ (x >> 15)
+    x = (x * 0x846CA68B) & _MASK32
+    return x ^ (x >> 16)
+
+
+def derive_keys(seed: int, stream_ids: torch.Tensor) -> torch.Tensor:
+    """Keys for environments `stream_ids` from one integer seed (any size of int)."""
+    seed_lo, seed_hi = seed & _MASK32, (seed >> 32) & _MASK32
+    base = mix32(torch.tensor(seed_lo ^ mix32(torch.tensor(seed_hi)).item()))
+    return mix32(base ^ mix32(stream_ids.to(torch.int64) * _GOLDEN + 1))
+
+
+def _hash(keys: torch.Tensor, counters: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
+    """uint32 hash of (key, counter, element), broadcasting over the three."""
+    stream = mix32(keys ^ mix32(counters * _GOLDEN + 0x632BE5AB))
+    return mix32(mix32(stream ^ mix32(elements + 0x85EBCA6B)) + stream)
+
+
+def _to_unit_interval(bits: torch.Tensor) -> torch.Tensor:
+    """Map uint32 values to float32 in the open interval (0, 1) using their top 24 bits."""
+    return ((bits >> 8).to(torch.float32) + 0.5) * (1.0 / (1 << 24))
+
+
+class BatchRandom:
+    """B independent, seedable random streams; every draw returns a leading B axis."""
+
+    def __init__(self, num_envs: int, device: torch.device | str = "cpu", salt: int = 0) -> None:
+        """`salt` separates the streams of different consumers seeded with the same seed."""
+        self.num_envs = num_envs
+        self.salt = salt
+        self.device = torch.device(device)
+        self.keys = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
+        self.counters = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
+        self.seed(0)
+
+    def seed(self, seed: int | Sequence[int], env_ids: torch.Tensor | None = None) -> None:
+        """Re-key `env_ids` (all by default): from one int, or one int per environment."""
+        ids = self._ids(env_ids)
+        if isinstance(seed, int):
+            keys = derive_keys(seed, ids.cpu())
+        else:
+            seeds = list(seed)
+            if len(seeds) != len(ids):
+                raise ValueError(f"seed: got {len(seeds)} seeds for {len(ids)} environments")
+            keys = torch.cat(
+                [derive_keys(int(s), torch.zeros(1, dtype=torch.int64)) for s in seeds]
+            )
+        self.keys[ids] = mix32(keys ^ mix32(torch.tensor(self.salt))).to(self.device)
+        self.counters[ids] = 0
+
+    def get_state(self) -> dict[str, torch.Tensor]:
+        return {"keys": self.keys.clone(), "counters": self.counters.clone()}
+
+    def set_state(self, state: dict[str, torch.Tensor]) -> None:
+        self.keys.copy_(state["keys"])
+        self.counters.copy_(state["counters"])
+
+    def _ids(self, env_ids: torch.Tensor | None) -> torch.Tensor:
+        if env_ids is None:
+            return torch.arange(self.num_envs, device=self.device)
+        return env_ids.to(self.device)
+
+    def bits(self, shape: Sequence[int], env_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """Raw uint32 values (as int64) of shape `(len(env_ids), *shape)`; advances counters."""
+        ids = self._ids(env_ids)
+        numel = 1
+        for size in shape:
+            numel *= size
+        element = torch.arange(numel, device=self.device, dtype=torch.int64)
+        values = _hash(self.keys[ids, None], self.counters[ids, None], element[None, :])
+        self.counters[ids] += 1
+        return values.reshape(len(ids), *shape)
+
+    def uniform_at(
+        self, env_idx: torch.Tensor, element_idx: torch.Tensor, stream: int = 0
+    ) -> torch.Tensor:
+        """Uniform (0, 1) float32 addressed by environment and element index (no advance).
+
+        For sparse draws (one per contact): the value depends on the environment's key,
+        its counter plus `stream`, and the element index, not on how many are drawn.
+        Call `advance` afterwards by the number of streams used.
+        """
+        bits = _hash(self.keys[env_idx], self.counters[env_idx] + stream, element_idx)
+        return _to_unit_interval(bits)
+
+    def advance(self, draws: int = 1) -> None:
+        """Move every environment's counter on by `draws` (after `uniform_at` draws)."""
+        self.counters += draws
+
+    def uniform(self, shape: Sequence[int], env_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """Uniform float32 in the open interval (0, 1)."""
+        return _to_unit_interval(self.bits(shape, env_ids))
+
+    def normal(self, shape: Sequence[int], env_ids: torch.Tensor | None = None) -> torch.Tensor:
+        """Standard normal float32 (Box-Muller on two uniform draws)."""
+        u = self.uniform((2, *shape), env_ids)
+        radius = torch.sqrt(-2.0 * torch.log(u[:, 0]))
+        return radius * torch.cos(2.0 * torch.pi * u[:, 1])

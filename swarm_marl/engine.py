@@ -1,0 +1,291 @@
+"""SwarmEngagement: the one batched engine every environment view runs on.
+
+One decision step (per-unit control level): clip controls, roll the unicycle model
+through `substeps` substeps, resolve contacts and leaks substep by substep, remove
+units that left the map, then count events, weight rewards and decide termination.
+All tensors carry a leading batch axis B; there is no Python loop over environments.
+
+Finished environments are not frozen: callers reset them (`reset(env_ids=...)`)
+before stepping them again, as the environment adapters do.
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
+from swarm_marl.config import ScenarioConfig, load_scenario
+from swarm_marl.core import BatchRandom, SpawnDistribution, resolve_engagement, rollout
+from swarm_marl.rewards import adversary_reward, commander_reward_terms
+
+COUNTER_KEYS = (
+    "eliminated",  # adversary units eliminated by controlled units
+    "superiority_kills",  # of those, with >= 2 controlled units in contact
+    "leaked",  # adversary units that reached the asset
+    "adversary_exited",  # adversary units that left the map
+    "commander_destroyed",  # controlled units destroyed by adversary contact
+    "commander_expended",  # controlled units consumed by their own kill
+    "commander_exited",  # controlled units that left the map
+    "lost",  # controlled units gone this step: destroyed + expended + exited
+)
+"""Per-step event counts reported by `step_controls`, each (B,) int64."""
+
+# Salts keep the random streams of different consumers apart under one seed.
+_SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT = 11, 23, 37, 41
+
+
+@dataclass
+class StepOutcome:
+    """Result of one decision step; every tensor is (B,)."""
+
+    reward: torch.Tensor  # commander reward, float32
+    adversary_reward: torch.Tensor  # float32
+    reward_terms: dict[str, torch.Tensor]  # weighted commander terms, sum = reward
+    terminated: torch.Tensor  # bool: a side has no units left
+    truncated: torch.Tensor  # bool: max_cycles reached without termination
+    counters: dict[str, torch.Tensor]  # COUNTER_KEYS plus alive counts, int64
+
+
+class SwarmEngagement:
+    """B engagement environments simulated together in torch.
+
+    Args:
+        scenario: bare name (`"paper_s1"`), YAML path, mapping or `ScenarioConfig`.
+        num_envs: batch size B.
+        device: torch device of every state tensor.
+        seed: seed of the first reset; None draws one from the OS.
+        overrides: dotted config overrides (`["engagement.kill_probability=0.5"]`).
+        adversary_strategy: registered strategy name; None uses the scenario's;
+            `"external"` means the caller supplies adversary controls every step.
+    """
+
+    def __init__(
+        self,
+        scenario: str | Path | Mapping[str, Any] | ScenarioConfig,
+        num_envs: int = 1,
+        device: torch.device | str = "cpu",
+        seed: int | None = None,
+        overrides: Iterable[str] | Mapping[str, Any] = (),
+        adversary_strategy: str | None = None,
+    ) -> None:
+        if not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
+        self.config = load_scenario(scenario, overrides)
+        self.num_envs = num_envs
+        self.device = torch.device(device)
+        cfg = self.config
+        self.commander_spawn = SpawnDistribution(cfg.commander, cfg.dynamics, self.device)
+        self.adversary_spawn = SpawnDistribution(cfg.adversary, cfg.dynamics, self.device)
+        self.num_commander_units = self.commander_spawn.num_units
+        self.num_adversary_units = self.adversary_spawn.num_units
+        self.asset = torch.tensor(cfg.asset.position, device=self.device)
+        self.map_bound = torch.tensor(
+            [
+                cfg.map.width / 2 + cfg.map.out_of_bounds_margin,
+                cfg.map.height / 2 + cfg.map.out_of_bounds_margin,
+            ],
+            device=self.device,
+        )
+
+        self.strategy: AttackStrategy | None = None
+        name = cfg.adversary.strategy.name if adversary_strategy is None else adversary_strategy
+        if name != "external":
+            params = cfg.adversary.strategy.params if name == cfg.adversary.strategy.name else {}
+            self.strategy = make_strategy(name, params, cfg, num_envs)
+
+        self.spawn_rng = BatchRandom(num_envs, self.device, salt=_SPAWN_SALT)
+        self.engagement_rng = BatchRandom(num_envs, self.device, salt=_ENGAGEMENT_SALT)
+        self.adversary_rng = BatchRandom(num_envs, self.device, salt=_ADVERSARY_SALT)
+        self.commander_rng = BatchRandom(num_envs, self.device, salt=_COMMANDER_SALT)
+
+        self.commander_state = torch.zeros(
+            num_envs, self.num_commander_units, 5, device=self.device
+        )
+        self.adversary_state = torch.zeros(
+            num_envs, self.num_adversary_units, 5, device=self.device
+        )
+        self.commander_alive = torch.zeros(
+            num_envs, self.num_commander_units, dtype=torch.bool, device=self.device
+        )
+        self.adversary_alive = torch.zeros(
+            num_envs, self.num_adversary_units, dtype=torch.bool, device=self.device
+        )
+        self.step_count = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
+        self.episode_totals = {
+            key: torch.zeros(num_envs, dtype=torch.int64, device=self.device)
+            for key in COUNTER_KEYS
+        }
+        self.reset(seed=random.SystemRandom().randrange(2**31) if seed is None else seed)
+
+    # ------------------------------------------------------------------ state access
+    @property
+    def random_streams(self) -> tuple[BatchRandom, ...]:
+        return (self.spawn_rng, self.engagement_rng, self.adversary_rng, self.commander_rng)
+
+    @property
+    def time(self) -> torch.Tensor:
+        """(B,) seconds since each episode began."""
+        return self.step_count.to(torch.float32) * self.config.dynamics.decision_dt
+
+    def adversary_view(self) -> EngagementView:
+        """The batched state as a scripted strategy sees it."""
+        return EngagementView(
+            own=self.adversary_state,
+            own_alive=self.adversary_alive,
+            opponent=self.commander_state,
+            opponent_alive=self.commander_alive,
+            asset=self.asset,
+            time=self.time,
+            group_id=self.adversary_spawn.group_id,
+            limits=self.config.dynamics,
+        )
+
+    def _env_ids(self, env_ids: torch.Tensor | Sequence[int] | None) -> torch.Tensor:
+        if env_ids is None:
+            return torch.arange(self.num_envs, device=self.device)
+        ids = torch.as_tensor(env_ids, device=self.device).flatten()
+        if ids.dtype == torch.bool:
+            ids = torch.nonzero(ids).squeeze(-1)
+        ids = ids.to(torch.int64)
+        if ids.numel() and (ids.min() < 0 or ids.max() >= self.num_envs):
+            raise ValueError(f"env_ids must lie in 0..{self.num_envs - 1}, got {ids.tolist()}")
+        return ids
+
+    # ------------------------------------------------------------------ reset / step
+    def reset(
+        self,
+        seed: int | Sequence[int] | None = None,
+        env_ids: torch.Tensor | Sequence[int] | None = None,
+    ) -> None:
+        """Respawn environments `env_ids` (all by default).
+
+        `seed`: an int seeds environment i from (seed, i), so the same seed gives the same
+        episode whatever the batch size; a sequence gives one seed per listed environment;
+        None continues each environment's random streams (a new, different episode).
+        """
+        ids = self._env_ids(env_ids)
+        if ids.numel() == 0:
+            return
+        if seed is not None:
+            for stream in self.random_streams:
+                stream.seed(seed, ids)
+        self.commander_state[ids] = self.commander_spawn.sample(self.spawn_rng, ids)
+        self.adversary_state[ids] = self.adversary_spawn.sample(self.spawn_rng, ids)
+        self.commander_alive[ids] = True
+        self.adversary_alive[ids] = True
+        self.step_count[ids] = 0
+        for total in self.episode_totals.values():
+            total[ids] = 0
+        if self.strategy is not None:
+            self.strategy.reset(ids, self.adversary_view(), self.adversary_rng)
+
+    def scripted_adversary_controls(self) -> torch.Tensor:
+        """(B, Na, 2) controls from the scripted strategy for the current state."""
+        if self.strategy is None:
+            raise RuntimeError("adversary is external: pass adversary_controls to step_controls")
+        return self.strategy.controls(self.adversary_view(), self.adversary_rng)
+
+    def _check_controls(self, name: str, controls: torch.Tensor, num_units: int) -> torch.Tensor:
+        expected = (self.num_envs, num_units, 2)
+        if not isinstance(controls, torch.Tensor):
+            raise TypeError(f"{name} must be a torch.Tensor of shape {expected}")
+        if tuple(controls.shape) != expected:
+            raise ValueError(
+                f"{name} must have shape {expected} (B, N, [u_v, u_ω]), got {tuple(controls.shape)}"
+            )
+        if not torch.isfinite(controls).all():
+            raise ValueError(f"{name} contains NaN or inf")
+        return controls.to(device=self.device, dtype=torch.float32)
+
+    def step_controls(
+        self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor | None = None
+    ) -> StepOutcome:
+        """Advance every environment one decision step under per-unit controls.
+
+        commander_controls (B, Nc, 2) and adversary_controls (B, Na, 2) are `[u_v, u_ω]`
+        accelerations held for the decision step, clipped to the control bounds. Without
+        `adversary_controls` the scripted strategy supplies them.
+        """
+        cfg = self.config
+        commander_controls = self._check_controls(
+            "commander_controls", commander_controls, self.num_commander_units
+        )
+        if adversary_controls is None:
+            adversary_controls = self.scripted_adversary_controls()
+        adversary_controls = self._check_controls(
+            "adversary_controls", adversary_controls, self.num_adversary_units
+        )
+
+        commander_path = rollout(self.commander_state, commander_controls, cfg.dynamics)
+        adversary_path = rollout(self.adversary_state, adversary_controls, cfg.dynamics)
+        outcome = resolve_engagement(
+            adversary_path,
+            commander_path,
+            self.adversary_alive,
+            self.commander_alive,
+            cfg.engagement,
+            cfg.asset,
+            self.engagement_rng,
+        )
+        # Units alive at the start move on; the dead stay where they were.
+        self.commander_state = torch.where(
+            self.commander_alive[..., None], commander_path.final, self.commander_state
+        )
+        self.adversary_state = torch.where(
+            self.adversary_alive[..., None], adversary_path.final, self.adversary_state
+        )
+
+        commander_out = self._outside_map(self.commander_state) & outcome.commander_alive
+        adversary_out = self._outside_map(self.adversary_state) & outcome.adversary_alive
+        self.commander_alive = outcome.commander_alive & ~commander_out
+        self.adversary_alive = outcome.adversary_alive & ~adversary_out
+        self.step_count += 1
+
+        commander_exited = commander_out.sum(1)
+        counters = {
+            "eliminated": outcome.eliminated,
+            "superiority_kills": outcome.superiority_kills,
+            "leaked": outcome.leaked,
+            "adversary_exited": adversary_out.sum(1),
+            "commander_destroyed": outcome.commander_destroyed,
+            "commander_expended": outcome.commander_expended,
+            "commander_exited": commander_exited,
+            "lost": outcome.commander_destroyed + outcome.commander_expended + commander_exited,
+        }
+        for key, value in counters.items():
+            self.episode_totals[key] += value
+        commander_alive_count = self.commander_alive.sum(1)
+        adversary_alive_count = self.adversary_alive.sum(1)
+        counters["commander_alive"] = commander_alive_count
+        counters["adversary_alive"] = adversary_alive_count
+
+        terms = commander_reward_terms(counters, cfg.reward)
+        reward = torch.stack(list(terms.values())).sum(0)
+        terminated = (adversary_alive_count == 0) | (commander_alive_count == 0)
+        truncated = (self.step_count >= cfg.max_cycles) & ~terminated
+        return StepOutcome(
+            reward=reward,
+            adversary_reward=adversary_reward(counters, reward, cfg.adversary_reward),
+            reward_terms=terms,
+            terminated=terminated,
+            truncated=truncated,
+            counters=counters,
+        )
+
+    def _outside_map(self, state: torch.Tensor) -> torch.Tensor:
+        """(B, N) True where a unit lies beyond the map plus its margin."""
+        return (state[..., :2].abs() > self.map_bound).any(dim=-1)
+
+    def zero_controls(self, side: str = "commander") -> torch.Tensor:
+        """(B, N, 2) zero controls for `side` (units keep their speed and turn rate)."""
+        units = self.num_commander_units if side == "commander" else self.num_adversary_units
+        return torch.zeros(self.num_envs, units, 2, device=self.device)
+
+
+__all__ = ["COUNTER_KEYS", "StepOutcome", "SwarmEngagement"]

@@ -1,0 +1,75 @@
+import torch
+
+from swarm_marl.core.rng import BatchRandom
+
+
+def test_uniform_in_open_interval_with_right_moments():
+    rng = BatchRandom(4)
+    rng.seed(123)
+    u = rng.uniform((50_000,))
+    assert u.shape == (4, 50_000)
+    assert (u > 0).all() and (u < 1).all()
+    assert abs(u.mean().item() - 0.5) < 0.005
+    assert abs(u.var().item() - 1 / 12) < 0.002
+
+
+def test_normal_moments_and_no_correlation_between_envs():
+    rng = BatchRandom(2)
+    rng.seed(7)
+    z = rng.normal((100_000,))
+    assert abs(z.mean().item()) < 0.02
+    assert abs(z.std().item() - 1) < 0.02
+    corr = torch.corrcoef(z)[0, 1].item()
+    assert abs(corr) < 0.02
+
+
+def test_same_seed_same_numbers_and_streams_do_not_depend_on_batch_size():
+    small, large = BatchRandom(1), BatchRandom(8)
+    small.seed(99)
+    large.seed(99)
+    assert torch.equal(small.uniform((10,))[0], large.uniform((10,))[0])
+    # env 3 of the large batch, drawn alone, gives what it gives inside the batch
+    alone = BatchRandom(8)
+    alone.seed(99)
+    only_three = alone.uniform((10,), torch.tensor([3]))
+    again = BatchRandom(8)
+    again.seed(99)
+    assert torch.equal(only_three[0], again.uniform((10,))[3])
+
+
+def test_consecutive_draws_and_envs_differ():
+    rng = BatchRandom(3)
+    rng.seed(5)
+    first, second = rng.uniform((16,)), rng.uniform((16,))
+    assert not torch.equal(first, second)
+    assert not torch.equal(first[0], first[1])
+
+
+def test_partial_reseed_touches_only_chosen_envs():
+    rng = BatchRandom(3)
+    rng.seed(1)
+    rng.uniform((4,))
+    before = rng.get_state()
+    rng.seed(2, torch.tensor([1]))
+    after = rng.get_state()
+    assert torch.equal(before["keys"][[0, 2]], after["keys"][[0, 2]])
+    assert not torch.equal(before["keys"][1], after["keys"][1])
+    assert after["counters"][1] == 0 and after["counters"][0] == 1
+
+
+def test_addressed_draws_do_not_depend_on_which_elements_are_drawn():
+    rng = BatchRandom(2)
+    rng.seed(3)
+    envs = torch.tensor([0, 1, 1])
+    elements = torch.tensor([5, 5, 9])
+    all_three = rng.uniform_at(envs, elements)
+    just_last = rng.uniform_at(envs[2:], elements[2:])
+    assert torch.equal(all_three[2:], just_last)
+    assert all_three[0] != all_three[1]
+
+
+def test_salt_separates_consumers():
+    a, b = BatchRandom(1, salt=1), BatchRandom(1, salt=2)
+    a.seed(0)
+    b.seed(0)
+    assert not torch.equal(a.uniform((8,)), b.uniform((8,)))
