@@ -13,7 +13,7 @@ adversary:
   spawn:
     - count: 50
       mean: [1000.0, 0.0, 3.14159265, 150.0, 0.0]
-      std: [100.0, 900.0, 0.1, 10.0, 0.0]
+      std: [100.0, 600.0, 0.1, 10.0, 0.0]
   strategy: {name: spread, params: {speed: 150.0, front_width: 2000.0}}
 reward: {preset: reward_1}
 max_cycles: 40

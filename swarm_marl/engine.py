@@ -80,8 +80,8 @@ class SwarmEngagement:
         self.num_envs = num_envs
         self.device = torch.device(device)
         cfg = self.config
-        self.commander_spawn = SpawnDistribution(cfg.commander, cfg.dynamics, self.device)
-        self.adversary_spawn = SpawnDistribution(cfg.adversary, cfg.dynamics, self.device)
+        self.commander_spawn = SpawnDistribution(cfg.commander, cfg.dynamics, cfg.map, self.device)
+        self.adversary_spawn = SpawnDistribution(cfg.adversary, cfg.dynamics, cfg.map, self.device)
         self.num_commander_units = self.commander_spawn.num_units
         self.num_adversary_units = self.adversary_spawn.num_units
         self.asset = torch.tensor(cfg.asset.position, device=self.device)
