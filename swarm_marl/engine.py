@@ -21,7 +21,14 @@ import torch
 
 from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
 from swarm_marl.config import ScenarioConfig, load_scenario
-from swarm_marl.core import BatchRandom, SpawnDistribution, resolve_engagement, rollout
+from swarm_marl.core import (
+    BatchRandom,
+    EngagementOutcome,
+    SpawnDistribution,
+    resolve_engagement,
+    rollout,
+)
+from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
 
 COUNTER_KEYS = (
@@ -93,6 +100,8 @@ class SwarmEngagement:
             device=self.device,
         )
 
+        self.timer = PhaseTimer(enabled=False)
+        """Set `timer.enabled = True` to account step time per phase (benchmarks)."""
         self.strategy: AttackStrategy | None = None
         name = cfg.adversary.strategy.name if adversary_strategy is None else adversary_strategy
         if name != "external":
@@ -222,8 +231,10 @@ class SwarmEngagement:
             "adversary_controls", adversary_controls, self.num_adversary_units
         )
 
-        commander_path = rollout(self.commander_state, commander_controls, cfg.dynamics)
-        adversary_path = rollout(self.adversary_state, adversary_controls, cfg.dynamics)
+        timer = self.timer
+        with timer.phase("dynamics"):
+            commander_path = rollout(self.commander_state, commander_controls, cfg.dynamics)
+            adversary_path = rollout(self.adversary_state, adversary_controls, cfg.dynamics)
         outcome = resolve_engagement(
             adversary_path,
             commander_path,
@@ -232,15 +243,26 @@ class SwarmEngagement:
             cfg.engagement,
             cfg.asset,
             self.engagement_rng,
+            timer,
         )
+        with timer.phase("bookkeeping"):
+            return self._finish_step(commander_path.final, adversary_path.final, outcome)
+
+    def _finish_step(
+        self,
+        commander_final: torch.Tensor,
+        adversary_final: torch.Tensor,
+        outcome: EngagementOutcome,
+    ) -> StepOutcome:
+        """Commit the step: move units, remove the out-of-map, count, reward, end episodes."""
+        cfg = self.config
         # Units alive at the start move on; the dead stay where they were.
         self.commander_state = torch.where(
-            self.commander_alive[..., None], commander_path.final, self.commander_state
+            self.commander_alive[..., None], commander_final, self.commander_state
         )
         self.adversary_state = torch.where(
-            self.adversary_alive[..., None], adversary_path.final, self.adversary_state
+            self.adversary_alive[..., None], adversary_final, self.adversary_state
         )
-
         commander_out = self._outside_map(self.commander_state) & outcome.commander_alive
         adversary_out = self._outside_map(self.adversary_state) & outcome.adversary_alive
         self.commander_alive = outcome.commander_alive & ~commander_out

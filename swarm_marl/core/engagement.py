@@ -35,8 +35,10 @@ import torch
 from swarm_marl.config import AssetConfig, EngagementConfig
 from swarm_marl.core.dynamics import Trajectory
 from swarm_marl.core.rng import BatchRandom
+from swarm_marl.profiling import DISABLED, PhaseTimer
 
 KILL_STREAM, LETHALITY_STREAM = 0, 1
+_PARKING = 1e6  # metres: where dead units are put for the dense distance pass
 RANDOM_STREAMS = 2  # counter steps consumed per decision step
 
 
@@ -94,12 +96,19 @@ def path_bounds(path: Trajectory) -> tuple[torch.Tensor, torch.Tensor]:
     return centre, path.max_speed * (0.5 * steps * path.dt)
 
 
-def pairwise_sq_distances(a: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+def pairwise_sq_distances(
+    a: torch.Tensor, c: torch.Tensor, c_weights: torch.Tensor | None = None
+) -> torch.Tensor:
     """(E, Na, Nc) squared distances between (E, Na, 2) and (E, Nc, 2), one batched matmul.
 
-    Points are centred per environment first so |a|² + |c|² - 2a·c loses little precision.
+    Points are centred per environment on the (weighted) mean of `c` first, so that
+    |a|² + |c|² - 2a·c loses little precision for the points near that centre.
     """
-    centre = c.mean(dim=1, keepdim=True)
+    if c_weights is None:
+        centre = c.mean(dim=1, keepdim=True)
+    else:
+        w = c_weights.to(c.dtype)[..., None]
+        centre = (c * w).sum(1, keepdim=True) / w.sum(1, keepdim=True).clamp_min(1.0)
     a, c = a - centre, c - centre
     norms = (a * a).sum(-1)[:, :, None] + (c * c).sum(-1)[:, None, :]
     return torch.baddbmm(norms, a, c.transpose(1, 2), alpha=-2.0)
@@ -130,18 +139,20 @@ def _midpoint_candidates(
     middle = substeps // 2
     half_step = (substeps - middle) * adversary_path.dt
 
-    def mid_and_fastest(path: Trajectory, alive: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    def mid_and_fastest(path: Trajectory, alive: torch.Tensor, parking: float) -> tuple:
+        # Dead units are parked a thousand kilometres away (opposite corners per side),
+        # so no alive-mask pass over the (E, Na, Nc) matrix is needed.
+        alive = alive[envs]
         mid = torch.stack([path.x[envs, :, middle], path.y[envs, :, middle]], dim=-1)
-        fastest = torch.where(alive[envs], path.max_speed[envs], 0.0).amax(dim=1)
+        mid = torch.where(alive[..., None], mid, parking)
+        fastest = torch.where(alive, path.max_speed[envs], 0.0).amax(dim=1)
         return mid, fastest
 
-    mid_a, fastest_a = mid_and_fastest(adversary_path, adversary_alive)
-    mid_c, fastest_c = mid_and_fastest(commander_path, commander_alive)
+    mid_a, fastest_a = mid_and_fastest(adversary_path, adversary_alive, _PARKING)
+    mid_c, fastest_c = mid_and_fastest(commander_path, commander_alive, -_PARKING)
     # +1 m keeps the bound conservative against float32 rounding in the matmul form.
     reach = (fastest_a + fastest_c) * half_step + (impact_distance + 1.0)  # (E,)
-    dist_sq = pairwise_sq_distances(mid_a, mid_c)
-    dist_sq.masked_fill_(~adversary_alive[envs][:, :, None], torch.inf)
-    dist_sq.masked_fill_(~commander_alive[envs][:, None, :], torch.inf)
+    dist_sq = pairwise_sq_distances(mid_a, mid_c, commander_alive[envs])
     return torch.nonzero(dist_sq <= (reach * reach)[:, None, None], as_tuple=True)
 
 
@@ -251,20 +262,42 @@ def resolve_engagement(
     engagement: EngagementConfig,
     asset: AssetConfig,
     rng: BatchRandom,
+    timer: PhaseTimer = DISABLED,
 ) -> EngagementOutcome:
     """Apply contacts and leaks substep by substep; see the module docstring."""
+    with timer.phase("contact search"):
+        contacts = find_contacts(
+            adversary_path,
+            commander_path,
+            adversary_alive,
+            commander_alive,
+            engagement.impact_distance,
+        )
+    with timer.phase("leak search"):
+        leak_at = first_leak_substep(adversary_path, asset)  # (B, Na)
+    with timer.phase("contact resolution"):
+        substeps = adversary_path.x.shape[-1] - 1
+        return _apply_events(
+            contacts, leak_at, substeps, adversary_alive, commander_alive, engagement, rng
+        )
+
+
+def _apply_events(
+    contacts: tuple[torch.Tensor, ...],
+    leak_at: torch.Tensor,
+    substeps: int,
+    adversary_alive: torch.Tensor,
+    commander_alive: torch.Tensor,
+    engagement: EngagementConfig,
+    rng: BatchRandom,
+) -> EngagementOutcome:
+    """Walk the substeps in time order: kills and lethality first, then leaks.
+
+    `leak_at` (B, Na) is each adversary unit's first leaking substep (`substeps` = never).
+    """
+    env, adv, com, sub, dist_sq = contacts
     num_envs, num_adv = adversary_alive.shape
     num_com = commander_alive.shape[1]
-    substeps = adversary_path.x.shape[-1] - 1
-    env, adv, com, sub, dist_sq = find_contacts(
-        adversary_path,
-        commander_path,
-        adversary_alive,
-        commander_alive,
-        engagement.impact_distance,
-    )
-    leak_at = first_leak_substep(adversary_path, asset)  # (B, Na)
-
     pair_id = (adv * num_com + com) * substeps + sub
     kill_roll = rng.uniform_at(env, pair_id, KILL_STREAM) < engagement.kill_probability
     lethal_roll = rng.uniform_at(env, pair_id, LETHALITY_STREAM) < engagement.adversary_lethality

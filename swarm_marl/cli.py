@@ -1,0 +1,170 @@
+"""`swarm-marl` command line: play episodes, benchmark the engine, list what ships."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+
+import torch
+from rich.console import Console
+from rich.table import Table
+
+from swarm_marl.adversaries import available_strategies
+from swarm_marl.baselines import PER_UNIT_CONTROLLERS
+from swarm_marl.bench import benchmark_engine
+from swarm_marl.config import ConfigError
+from swarm_marl.engine import SwarmEngagement
+from swarm_marl.paths import available_names
+
+console = Console(width=max(120, Console().width))
+
+
+def run_episodes(engine: SwarmEngagement, commander: str) -> dict[str, torch.Tensor]:
+    """Play one episode in every environment; per-environment (B,) episode figures."""
+    controller = PER_UNIT_CONTROLLERS[commander]
+    running = torch.ones(engine.num_envs, dtype=torch.bool)
+    figures = {
+        "decision steps": torch.zeros(engine.num_envs),
+        "return": torch.zeros(engine.num_envs),
+        "eliminated": torch.zeros(engine.num_envs),
+        "leaked": torch.zeros(engine.num_envs),
+        "controlled lost": torch.zeros(engine.num_envs),
+    }
+    while running.any():
+        out = engine.step_controls(controller(engine))
+        figures["return"] += torch.where(running, out.reward, 0.0)
+        ended = running & (out.terminated | out.truncated)
+        totals = engine.episode_totals
+        for name, key in (
+            ("eliminated", "eliminated"),
+            ("leaked", "leaked"),
+            ("controlled lost", "lost"),
+        ):
+            figures[name] = torch.where(ended, totals[key].float(), figures[name])
+        figures["decision steps"] = torch.where(
+            ended, engine.step_count.float(), figures["decision steps"]
+        )
+        running &= ~ended
+    return figures
+
+
+def _play(args: argparse.Namespace) -> int:
+    engine = SwarmEngagement(
+        args.scenario,
+        num_envs=args.episodes,
+        seed=args.seed,
+        overrides=args.set,
+        adversary_strategy=args.adversary,
+    )
+    start = time.perf_counter()
+    figures = run_episodes(engine, args.commander)
+    elapsed = time.perf_counter() - start
+    attackers = engine.strategy.name if engine.strategy else "external"
+    table = Table(title=f"{engine.config.name}: {args.commander} commander vs {attackers}")
+    for column in ("figure", "mean", "min", "max"):
+        table.add_column(column, justify="left" if column == "figure" else "right")
+    for name, values in figures.items():
+        table.add_row(name, f"{values.mean():.2f}", f"{values.min():.2f}", f"{values.max():.2f}")
+    console.print(table)
+    cleared = (figures["eliminated"] == engine.num_adversary_units).float().mean().item()
+    console.print(
+        f"{args.episodes} episode(s) of {engine.num_commander_units} controlled vs "
+        f"{engine.num_adversary_units} attackers, seed {args.seed}: every attacker "
+        f"eliminated in {cleared:.0%} of episodes; wall time {elapsed:.2f} s"
+    )
+    return 0
+
+
+PHASES = {  # phase name -> column header
+    "dynamics": "dynamics",
+    "contact search": "contacts",
+    "contact resolution": "resolve",
+    "leak search": "leaks",
+    "bookkeeping": "books",
+}
+
+
+def _bench(args: argparse.Namespace) -> int:
+    console.print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads; "
+        "engine.step_controls only (controllers timed apart); share of step time per phase"
+    )
+    table = Table(title="engine decision step: per-unit controls, 10 substeps")
+    for column in ("case", "B", "env-steps/s", "ms/step", "ctrl ms", *PHASES.values()):
+        table.add_column(column, justify="left" if column == "case" else "right")
+    for worst in [False, True] if args.worst_case else [False]:
+        results = benchmark_engine(
+            args.scenario, args.sizes, args.steps, worst_case=worst, overrides=args.set
+        )
+        for result in results:
+            total = sum(result.phases.values()) or 1.0
+            shares = [f"{100 * result.phases.get(name, 0.0) / total:.0f}%" for name in PHASES]
+            table.add_row(
+                result.case,
+                str(result.num_envs),
+                f"{result.env_steps_per_second:,.0f}",
+                f"{result.ms_per_step:.2f}",
+                f"{1e3 * result.controller_seconds / result.steps:.2f}",
+                *shares,
+            )
+    console.print(table)
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    console.print("scenarios:  " + ", ".join(available_names("envs")))
+    console.print("strategies: " + ", ".join(available_strategies()))
+    console.print("commanders: " + ", ".join(PER_UNIT_CONTROLLERS))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="swarm-marl", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    play = sub.add_parser("play", help="play episodes with a reference commander, print a summary")
+    play.add_argument("scenario", nargs="?", default="paper_s1", help="name or YAML path")
+    play.add_argument("--commander", choices=sorted(PER_UNIT_CONTROLLERS), default="pursuit")
+    play.add_argument("--adversary", default=None, help="strategy name (default: the scenario's)")
+    play.add_argument("--episodes", type=int, default=1, help="episodes, run as one batch")
+    play.add_argument("--seed", type=int, default=0)
+    play.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="scenario override, e.g. engagement.kill_probability=0.5",
+    )
+    play.set_defaults(func=_play)
+
+    bench = sub.add_parser("bench", help="benchmark the engine step")
+    bench.add_argument("--scenario", default="paper_s1")
+    bench.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
+    bench.add_argument("--steps", type=int, default=None, help="measured steps per size")
+    bench.add_argument(
+        "--worst-case", action="store_true", help="also time swarms that overlap for the whole run"
+    )
+    bench.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    bench.set_defaults(func=_bench)
+
+    listing = sub.add_parser("list", help="list shipped scenarios, strategies, commanders")
+    listing.set_defaults(func=_list)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ConfigError as exc:
+        console.print(f"[red]configuration error:[/red]\n{exc}")
+        return 2
+    except KeyboardInterrupt:
+        console.print("interrupted")
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
