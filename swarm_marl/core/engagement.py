@@ -70,7 +70,7 @@ def segment_closest_sq(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     return cx * cx + cy * cy
 
 
-def _line_deviation(path: Trajectory, envs: torch.Tensor) -> torch.Tensor:
+def _line_deviation(path: Trajectory, envs: torch.Tensor | slice) -> torch.Tensor:
     """(E, N) max distance of a unit's substep positions from straight, uniform motion.
 
     The straight path runs from the step's start to its end at constant velocity; chord
@@ -127,7 +127,7 @@ def _midpoint_candidates(
     commander_path: Trajectory,
     adversary_alive: torch.Tensor,
     commander_alive: torch.Tensor,
-    envs: torch.Tensor,
+    envs: torch.Tensor | slice,
     impact_distance: float,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """Dense stage: alive pairs in `envs` whose mid-step distance is within reach.
@@ -181,17 +181,26 @@ def find_contacts(
     empty = gap.new_zeros(0, dtype=torch.int64)
     if envs.numel() == 0:
         return empty, empty, empty, empty, gap.new_zeros(0)
+    every_env = envs.numel() == gap.numel()
+    selected: torch.Tensor | slice = slice(None) if every_env else envs  # skip gathers if all
     local_env, adv, com = _midpoint_candidates(
-        adversary_path, commander_path, adversary_alive, commander_alive, envs, impact_distance
+        adversary_path,
+        commander_path,
+        adversary_alive,
+        commander_alive,
+        selected,
+        impact_distance,
     )
-    env = envs[local_env]
+    if local_env.numel() == 0:
+        return empty, empty, empty, empty, gap.new_zeros(0)
+    env = local_env if every_env else envs[local_env]
 
     # Sparse stage: straight-line closest approach within impact + both deviations.
     num_adv, num_com = adversary_alive.shape[1], commander_alive.shape[1]
     a_row, c_row = env * num_adv + adv, env * num_com + com
     relative = _start_and_move(adversary_path)[a_row] - _start_and_move(commander_path)[c_row]
-    dev_a = _line_deviation(adversary_path, envs)[local_env, adv]
-    dev_c = _line_deviation(commander_path, envs)[local_env, com]
+    dev_a = _line_deviation(adversary_path, selected)[local_env, adv]
+    dev_c = _line_deviation(commander_path, selected)[local_env, com]
     limit = (dev_a + dev_c).add_(impact_distance + 0.01)
     close = _linear_pass_sq(relative[:, :2], relative[:, 2:]) <= limit.square_()
     a_row, c_row, env, adv, com = (t[close] for t in (a_row, c_row, env, adv, com))
@@ -282,6 +291,15 @@ def resolve_engagement(
         )
 
 
+def _roll(
+    rng: BatchRandom, env: torch.Tensor, pair_id: torch.Tensor, stream: int, chance: float
+) -> torch.Tensor:
+    """One Bernoulli(chance) per contact; certain outcomes skip the draw (same result)."""
+    if chance >= 1.0 or chance <= 0.0 or env.numel() == 0:
+        return torch.full(env.shape, chance >= 1.0, dtype=torch.bool, device=env.device)
+    return rng.uniform_at(env, pair_id, stream) < chance
+
+
 def _apply_events(
     contacts: tuple[torch.Tensor, ...],
     leak_at: torch.Tensor,
@@ -299,8 +317,8 @@ def _apply_events(
     num_envs, num_adv = adversary_alive.shape
     num_com = commander_alive.shape[1]
     pair_id = (adv * num_com + com) * substeps + sub
-    kill_roll = rng.uniform_at(env, pair_id, KILL_STREAM) < engagement.kill_probability
-    lethal_roll = rng.uniform_at(env, pair_id, LETHALITY_STREAM) < engagement.adversary_lethality
+    kill_roll = _roll(rng, env, pair_id, KILL_STREAM, engagement.kill_probability)
+    lethal_roll = _roll(rng, env, pair_id, LETHALITY_STREAM, engagement.adversary_lethality)
     rng.advance(RANDOM_STREAMS)
 
     adv_alive = adversary_alive.flatten().clone()

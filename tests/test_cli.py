@@ -1,0 +1,43 @@
+"""The `swarm-marl` command line, through its entry function."""
+
+import pytest
+
+from swarm_marl.cli import main
+
+
+def test_play_prints_a_summary(capsys):
+    assert main(["play", "paper_s2", "--episodes", "2", "--seed", "3"]) == 0
+    out = capsys.readouterr().out
+    assert "eliminated" in out and "2 episode(s) of 50 controlled vs 50 attackers" in out
+
+
+def test_play_with_another_strategy_and_override(capsys):
+    code = main(["play", "paper_s1", "--adversary", "evasive", "--set", "max_cycles=3"])
+    assert code == 0
+    assert "vs evasive" in capsys.readouterr().out
+
+
+def test_bad_override_is_a_clear_error_with_exit_code_2(capsys):
+    assert main(["play", "paper_s1", "--set", "engagement.kill_prob=1"]) == 2
+    assert "unknown key 'kill_prob'" in capsys.readouterr().out
+
+
+def test_unknown_scenario_exit_code_2(capsys):
+    assert main(["play", "paper_s7"]) == 2
+    assert "available: paper_easy" in capsys.readouterr().out
+
+
+def test_bench_runs_small(capsys):
+    assert main(["bench", "--sizes", "1", "2", "--steps", "3", "--worst-case"]) == 0
+    out = capsys.readouterr().out
+    assert "env-steps/s" in out and "(worst)" in out
+
+
+def test_list(capsys):
+    assert main(["list"]) == 0
+    assert "zigzag" in capsys.readouterr().out
+
+
+def test_unknown_subcommand_exits():
+    with pytest.raises(SystemExit):
+        main(["fly"])
