@@ -67,8 +67,12 @@ def test_kill_probability_is_honoured_on_average():
     assert abs(kills - (1 - 0.7**2)) < 0.04  # 3.5 standard errors at 2000 trials
 
 
-def test_expended_interceptor_makes_one_kill_and_is_consumed():
-    scenario = duel_scenario(engagement={"expend_interceptors": True})
+@pytest.mark.parametrize(
+    ("expend", "eliminated", "lost"), [(True, 1, 1), (False, 2, 0)], ids=["expend", "keep"]
+)
+def test_one_interceptor_meeting_two_attackers(expend, eliminated, lost):
+    """Expended interceptors make one kill and are consumed; others kill all they meet."""
+    scenario = duel_scenario(engagement={"expend_interceptors": expend})
     scenario["adversary"]["spawn"][0]["count"] = 2
     engine = SwarmEngagement(scenario, seed=0)
     place(
@@ -77,24 +81,10 @@ def test_expended_interceptor_makes_one_kill_and_is_consumed():
         [[330.0, 10.0, math.pi, V_MAX, 0.0], [330.0, -10.0, math.pi, V_MAX, 0.0]],
     )
     out = engine.step_controls(*still(engine))
-    assert out.counters["eliminated"].item() == 1
-    assert out.counters["commander_expended"].item() == 1
-    assert out.counters["lost"].item() == 1
-    assert out.terminated.item()  # no controlled unit left
-
-
-def test_without_expending_one_interceptor_kills_both():
-    scenario = duel_scenario()
-    scenario["adversary"]["spawn"][0]["count"] = 2
-    engine = SwarmEngagement(scenario, seed=0)
-    place(
-        engine,
-        [[0.0, 0.0, 0.0, V_MAX, 0.0]],
-        [[330.0, 10.0, math.pi, V_MAX, 0.0], [330.0, -10.0, math.pi, V_MAX, 0.0]],
-    )
-    out = engine.step_controls(*still(engine))
-    assert out.counters["eliminated"].item() == 2
-    assert out.counters["lost"].item() == 0
+    assert out.counters["eliminated"].item() == eliminated
+    assert out.counters["commander_expended"].item() == lost
+    assert out.counters["lost"].item() == lost
+    assert out.terminated.item()  # a side is gone either way
 
 
 def test_adversary_lethality_destroys_the_defender():
