@@ -113,27 +113,29 @@ class Waves(AttackStrategy):
 
 
 class ClusteredParams(CruiseParams):
-    cohesion: float = Field(
-        1.0, ge=0, description="pull to the swarm centre, relative to the asset's"
-    )
-    cohesion_scale: float = Field(
-        300.0, gt=0, description="range from the centre where the pull is 1 (m)"
+    rally_distance: float = Field(
+        800.0, gt=0, description="how far ahead of the swarm centre units converge (m)"
     )
 
 
 @register_strategy("clustered")
 class Clustered(AttackStrategy):
-    """One tight centre: units close ranks on the swarm centroid while advancing."""
+    """One tight centre: every unit aims at a rally point ahead of the swarm centroid.
+
+    The rally point sits `rally_distance` along the centroid→asset line (the asset once
+    closer), so the swarm contracts onto one point while it advances.
+    """
 
     Params = ClusteredParams
 
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
         position = view.own[..., :2]
-        centroid = _masked_centroid(position, view.own_alive)[:, None]
-        advance = unit_vectors(view.asset - position)
-        gather = (centroid - position) / p.cohesion_scale
-        heading = heading_of(advance + p.cohesion * gather)
+        centroid = _masked_centroid(position, view.own_alive)  # (B, 2)
+        to_asset = view.asset - centroid
+        ahead = to_asset.norm(dim=-1, keepdim=True).clamp(max=p.rally_distance)
+        rally = centroid + unit_vectors(to_asset) * ahead
+        heading = heading_of(rally[:, None] - position)
         return steer(view.own, heading, p.speed, view.limits, p.turn_gain)
 
 

@@ -31,17 +31,27 @@ def mix32(x: torch.Tensor) -> torch.Tensor:
     return x ^ (x >> 16)
 
 
-def derive_keys(seed: int, stream_ids: torch.Tensor) -> torch.Tensor:
-    """Keys for environments `stream_ids` from one integer seed (any size of int)."""
-    seed_lo, seed_hi = seed & _MASK32, (seed >> 32) & _MASK32
-    base = mix32(torch.tensor(seed_lo ^ mix32(torch.tensor(seed_hi)).item()))
-    return mix32(base ^ mix32(stream_ids.to(torch.int64) * _GOLDEN + 1))
+def mix32_int(x: int) -> int:
+    """`mix32` on a Python int (same values), for cheap seeding without tensor ops."""
+    x &= _MASK32
+    x ^= x >> 16
+    x = (x * 0x7FEB352D) & _MASK32
+    x ^= x >> 15
+    x = (x * 0x846CA68B) & _MASK32
+    return x ^ (x >> 16)
+
+
+def derive_keys(seed: int, stream_ids: Sequence[int], salt: int = 0) -> list[int]:
+    """32-bit keys for streams `stream_ids` from one integer seed (any size of int)."""
+    base = mix32_int((seed & _MASK32) ^ mix32_int((seed >> 32) & _MASK32))
+    salt_mix = mix32_int(salt)
+    return [mix32_int(mix32_int(base ^ mix32_int(i * _GOLDEN + 1)) ^ salt_mix) for i in stream_ids]
 
 
 def _hash(keys: torch.Tensor, counters: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
     """uint32 hash of (key, counter, element), broadcasting over the three."""
-    stream = mix32(keys ^ mix32(counters * _GOLDEN + 0x632BE5AB))
-    return mix32(mix32(stream ^ mix32(elements + 0x85EBCA6B)) + stream)
+    stream = mix32(keys ^ (counters * _GOLDEN + 0x632BE5AB))
+    return mix32(stream ^ (elements * 0x85EBCA6B))
 
 
 def _to_unit_interval(bits: torch.Tensor) -> torch.Tensor:
@@ -52,28 +62,28 @@ def _to_unit_interval(bits: torch.Tensor) -> torch.Tensor:
 class BatchRandom:
     """B independent, seedable random streams; every draw returns a leading B axis."""
 
-    def __init__(self, num_envs: int, device: torch.device | str = "cpu", salt: int = 0) -> None:
+    def __init__(
+        self, num_envs: int, device: torch.device | str = "cpu", salt: int = 0, seed: int = 0
+    ) -> None:
         """`salt` separates the streams of different consumers seeded with the same seed."""
         self.num_envs = num_envs
         self.salt = salt
         self.device = torch.device(device)
         self.keys = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
         self.counters = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
-        self.seed(0)
+        self.seed(seed)
 
     def seed(self, seed: int | Sequence[int], env_ids: torch.Tensor | None = None) -> None:
         """Re-key `env_ids` (all by default): from one int, or one int per environment."""
         ids = self._ids(env_ids)
         if isinstance(seed, int):
-            keys = derive_keys(seed, ids.cpu())
+            keys = derive_keys(seed, ids.tolist(), self.salt)
         else:
-            seeds = list(seed)
+            seeds = [int(s) for s in seed]
             if len(seeds) != len(ids):
                 raise ValueError(f"seed: got {len(seeds)} seeds for {len(ids)} environments")
-            keys = torch.cat(
-                [derive_keys(int(s), torch.zeros(1, dtype=torch.int64)) for s in seeds]
-            )
-        self.keys[ids] = mix32(keys ^ mix32(torch.tensor(self.salt))).to(self.device)
+            keys = [derive_keys(s, [0], self.salt)[0] for s in seeds]
+        self.keys[ids] = torch.tensor(keys, dtype=torch.int64, device=self.device)
         self.counters[ids] = 0
 
     def get_state(self) -> dict[str, torch.Tensor]:

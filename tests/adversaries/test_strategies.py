@@ -91,8 +91,8 @@ def test_spread_widens_the_front_clustered_tightens_it():
     spread_start, spread_end = lateral_spread("spread")
     clustered_start, clustered_end = lateral_spread("clustered")
     assert spread_end > 2 * spread_start
-    assert clustered_end < 0.8 * clustered_start
-    assert spread_end > 2 * clustered_end
+    assert clustered_end < 0.5 * clustered_start
+    assert spread_end > 3 * clustered_end
 
 
 def test_evasive_turns_away_from_a_defender_ahead():

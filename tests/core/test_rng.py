@@ -73,3 +73,11 @@ def test_salt_separates_consumers():
     a.seed(0)
     b.seed(0)
     assert not torch.equal(a.uniform((8,)), b.uniform((8,)))
+
+
+def test_python_and_tensor_mixers_agree():
+    from swarm_marl.core.rng import mix32, mix32_int
+
+    values = [0, 1, 2**31, 2**32 - 1, 123456789, 2**40 + 17]
+    tensor = mix32(torch.tensor(values, dtype=torch.int64)).tolist()
+    assert tensor == [mix32_int(v) for v in values]

@@ -1,0 +1,215 @@
+"""Batched 2-D Gaussian mixture fit (EM, full covariances) with masked points.
+
+Follows scikit-learn's `GaussianMixture(covariance_type="full")`: k-means initialisation
+(seeded k-means++ here), `reg_covar` added to the covariance diagonals, convergence when
+the mean log-likelihood per point changes by less than `tol`. A 2-D Gaussian
+log-density is linear in the features [x², xy, y², x, y, 1], so each EM step is one
+batched matmul plus a few ops on (B, K) parameters; points are centred per
+environment first to keep float32 cancellation small.
+
+Canonical order: components are sorted by the x of their mean, empty ones last, so the
+same swarm gives the same vector whatever the order of its units.
+
+Degenerate swarms (documented encoding, always finite):
+* fewer alive points than components: only as many components as points are fitted;
+* a component that ends up with no points (or never had any) has weight 0, the alive
+  points' centroid as mean and `reg_covar`·I as covariance;
+* no alive point at all: every weight is 0, every mean is the origin, every
+  covariance `reg_covar`·I, and the log-likelihood is 0.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+
+from swarm_marl.core.rng import BatchRandom
+from swarm_marl.stats.kmeans import _as_mask, kmeans, masked_centre
+
+_LOG_2PI = math.log(2 * math.pi)
+
+
+@dataclass
+class GaussianMixtureFit:
+    weights: torch.Tensor  # (B, K), sums to 1 (0 for an empty swarm)
+    means: torch.Tensor  # (B, K, 2)
+    covariances: torch.Tensor  # (B, K, 2, 2), symmetric positive definite
+    mean_log_likelihood: torch.Tensor  # (B,) per alive point, under the returned parameters
+    n_iter: int
+    converged: torch.Tensor  # (B,) bool
+
+
+def point_features(x: torch.Tensor) -> torch.Tensor:
+    """(B, N, 6) features [x², xy, y², x, y, 1] of (B, N, 2) points.
+
+    A Gaussian log-density is linear in them, and so are the M-step's sufficient
+    statistics, so both EM steps are one batched matmul each.
+    """
+    px, py = x[..., 0], x[..., 1]
+    return torch.stack([px * px, px * py, py * py, px, py, torch.ones_like(px)], dim=-1)
+
+
+def _log_density_coefficients(
+    weights: torch.Tensor, means: torch.Tensor, cov: torch.Tensor, enabled: torch.Tensor
+) -> torch.Tensor:
+    """(B, 6, K) coefficients: features @ coefficients = log(w_k N(x | μ_k, Σ_k))."""
+    a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]  # (B, K)
+    det = (a * c - b * b).clamp_min(torch.finfo(cov.dtype).tiny)
+    pxx, pxy, pyy = c / det, -b / det, a / det  # precision matrix
+    mx, my = means[..., 0], means[..., 1]
+    px_mu, py_mu = pxx * mx + pxy * my, pxy * mx + pyy * my
+    log_w = torch.where(
+        enabled, torch.log(weights.clamp_min(torch.finfo(cov.dtype).tiny)), -torch.inf
+    )
+    constant = -0.5 * (mx * px_mu + my * py_mu) - 0.5 * torch.log(det) - _LOG_2PI + log_w
+    return torch.stack([-0.5 * pxx, -pxy, -0.5 * pyy, px_mu, py_mu, constant], dim=1)
+
+
+def _e_step(
+    features: torch.Tensor, alive: torch.Tensor, coefficients: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Responsibilities (B, N, K) and mean log-likelihood per alive point (B,)."""
+    log_prob = features @ coefficients  # (B, N, K)
+    norm = torch.logsumexp(log_prob, dim=-1)
+    resp = torch.exp(log_prob - norm[..., None]) * alive[..., None]
+    mean_ll = (norm * alive).sum(1) / alive.sum(1).clamp_min(1)
+    return resp, mean_ll
+
+
+def _m_step(
+    features: torch.Tensor, resp: torch.Tensor, reg_covar: float
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Weights (B, K), means (B, K, 2), covariances (B, K, 2, 2) and masses (B, K)."""
+    moments = resp.transpose(1, 2) @ features  # (B, K, 6): Σr·[x², xy, y², x, y, 1]
+    mass = moments[..., 5]
+    safe = mass.clamp_min(torch.finfo(features.dtype).tiny)[..., None]
+    mean_moments = moments[..., :5] / safe
+    means = mean_moments[..., 3:5]
+    mx, my = means[..., 0], means[..., 1]
+    sxx = (mean_moments[..., 0] - mx * mx).clamp_min(0.0) + reg_covar
+    syy = (mean_moments[..., 2] - my * my).clamp_min(0.0) + reg_covar
+    sxy = mean_moments[..., 1] - mx * my
+    limit = torch.sqrt(sxx * syy) * (1 - 1e-6)  # keep Σ positive definite under rounding
+    sxy = torch.maximum(torch.minimum(sxy, limit), -limit)
+    cov = torch.stack([torch.stack([sxx, sxy], -1), torch.stack([sxy, syy], -1)], -2)
+    weights = mass / mass.sum(1, keepdim=True).clamp_min(torch.finfo(features.dtype).tiny)
+    return weights, means, cov, mass
+
+
+def fit_gmm(
+    points: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    n_components: int = 3,
+    *,
+    tol: float = 0.01,
+    max_iter: int = 100,
+    reg_covar: float = 1e-6,
+    init: GaussianMixtureFit | tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    rng: BatchRandom | None = None,
+    seed: int = 0,
+) -> GaussianMixtureFit:
+    """Fit a K-component full-covariance mixture to each environment's alive 2-D points.
+
+    points (B, N, 2); mask (B, N) bool (alive). `init` warm-starts EM from previous
+    (weights, means, covariances); otherwise k-means++ (seeded from `rng`, one stream per
+    environment, or `seed`) then Lloyd give the starting responsibilities. Environments
+    that have converged drop out of later iterations.
+    """
+    if points.dim() != 3 or points.shape[-1] != 2:
+        raise ValueError(f"points must be (B, N, 2), got shape {tuple(points.shape)}")
+    if n_components < 1:
+        raise ValueError(f"n_components must be >= 1, got {n_components}")
+    mask = _as_mask(points, mask)
+    num_envs = points.shape[0]
+    dtype, device = points.dtype, points.device
+    alive = mask.to(dtype)
+    count = alive.sum(1)  # (B,)
+    usable = count.long().clamp(max=n_components)  # components that can hold a point
+    enabled = torch.arange(n_components, device=device)[None, :] < usable[:, None]  # (B, K)
+    centre = masked_centre(points, alive)
+    x = (points - centre) * alive[..., None]
+    features = point_features(x)
+
+    if init is None:
+        clusters = kmeans(x, usable.clamp_min(1), mask, tol=tol, rng=rng, seed=seed)
+        one_hot = torch.nn.functional.one_hot(clusters.labels, n_components).to(dtype)
+        weights, means, cov, mass = _m_step(features, one_hot * alive[..., None], reg_covar)
+    else:
+        weights, means, cov = (
+            (init.weights, init.means, init.covariances)
+            if isinstance(init, GaussianMixtureFit)
+            else init
+        )
+        weights, means, cov = weights.to(dtype), means.to(dtype) - centre, cov.to(dtype)
+        mass = weights * count[:, None]
+    enabled = enabled & (mass > 0)
+
+    previous = torch.full((num_envs,), -torch.inf, dtype=dtype, device=device)
+    converged = count == 0  # nothing to fit
+    todo = torch.nonzero(~converged).squeeze(1)
+    n_iter = 0
+    for n_iter in range(1, max_iter + 1):  # noqa: B007  (n_iter is reported)
+        if todo.numel() == 0:
+            break
+        coefficients = _log_density_coefficients(
+            weights[todo], means[todo], cov[todo], enabled[todo]
+        )
+        resp, mean_ll = _e_step(features[todo], alive[todo], coefficients)
+        w, m, c, mass = _m_step(features[todo], resp, reg_covar)
+        weights[todo], means[todo], cov[todo] = w, m, c
+        enabled[todo] = enabled[todo] & (mass > 1e-6)
+        done = (mean_ll - previous[todo]).abs() < tol
+        previous[todo] = mean_ll
+        converged[todo[done]] = True
+        todo = todo[~done]
+
+    _, mean_ll = _e_step(features, alive, _log_density_coefficients(weights, means, cov, enabled))
+    mean_ll = torch.where(count > 0, mean_ll, 0.0)
+    return _canonical(
+        points,
+        alive,
+        count,
+        weights,
+        means + centre,
+        cov,
+        enabled,
+        reg_covar,
+        mean_ll,
+        n_iter,
+        converged,
+    )
+
+
+def _canonical(
+    points: torch.Tensor,
+    alive: torch.Tensor,
+    count: torch.Tensor,
+    weights: torch.Tensor,
+    means: torch.Tensor,
+    cov: torch.Tensor,
+    enabled: torch.Tensor,
+    reg_covar: float,
+    mean_ll: torch.Tensor,
+    n_iter: int,
+    converged: torch.Tensor,
+) -> GaussianMixtureFit:
+    """Fill empty components with the documented encoding and sort by mean x."""
+    centroid = (points * alive[..., None]).sum(1) / count.clamp_min(1)[:, None]  # (B, 2)
+    eye = torch.eye(2, dtype=points.dtype, device=points.device) * reg_covar
+    weights = torch.where(enabled, weights, 0.0)
+    weights = weights / weights.sum(1, keepdim=True).clamp_min(torch.finfo(points.dtype).tiny)
+    means = torch.where(enabled[..., None], means, centroid[:, None])
+    cov = torch.where(enabled[..., None, None], cov, eye)
+    key = torch.where(enabled, means[..., 0], torch.inf)
+    order = key.argsort(dim=1, stable=True)
+    gather = order[..., None]
+    return GaussianMixtureFit(
+        weights=torch.gather(weights, 1, order),
+        means=torch.gather(means, 1, gather.expand(-1, -1, 2)),
+        covariances=torch.gather(cov, 1, gather[..., None].expand(-1, -1, 2, 2)),
+        mean_log_likelihood=mean_ll,
+        n_iter=n_iter,
+        converged=converged,
+    )

@@ -1,0 +1,133 @@
+"""scikit-learn backend with the same interface as the torch one (the reference).
+
+Loops over environments with `sklearn.mixture.GaussianMixture` and
+`sklearn.cluster.KMeans`, then applies the same degenerate-swarm encoding and canonical
+component order as the torch backend, so the two are interchangeable.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from sklearn.cluster import KMeans
+from sklearn.mixture import GaussianMixture
+
+from swarm_marl.core.rng import BatchRandom
+from swarm_marl.stats.gmm import GaussianMixtureFit, _canonical
+from swarm_marl.stats.kmeans import KMeansResult, _as_k, _as_mask
+
+
+def _seeds(num_envs: int, rng: BatchRandom | None, seed: int) -> list[int]:
+    """One integer seed per environment for scikit-learn's random_state."""
+    if rng is None:
+        rng = BatchRandom(num_envs)
+        rng.seed(seed)
+    return (rng.bits((1,))[:, 0] & 0x7FFFFFFF).tolist()
+
+
+def fit_gmm_sklearn(
+    points: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    n_components: int = 3,
+    *,
+    tol: float = 0.01,
+    max_iter: int = 100,
+    reg_covar: float = 1e-6,
+    init: GaussianMixtureFit | None = None,
+    rng: BatchRandom | None = None,
+    seed: int = 0,
+) -> GaussianMixtureFit:
+    """`fit_gmm` computed with scikit-learn, one environment at a time (no warm start)."""
+    mask = _as_mask(points, mask)
+    num_envs = points.shape[0]
+    data = points.detach().cpu().double().numpy()
+    alive_np = mask.cpu().numpy()
+    weights = np.zeros((num_envs, n_components))
+    means = np.zeros((num_envs, n_components, 2))
+    cov = np.tile(np.eye(2) * reg_covar, (num_envs, n_components, 1, 1))
+    enabled = np.zeros((num_envs, n_components), dtype=bool)
+    mean_ll = np.zeros(num_envs)
+    converged = np.ones(num_envs, dtype=bool)
+    n_iter = 0
+    for env, random_state in enumerate(_seeds(num_envs, rng, seed)):
+        x = data[env][alive_np[env]]
+        k = min(n_components, len(x))
+        if k == 0:
+            continue
+        model = GaussianMixture(
+            k,
+            covariance_type="full",
+            tol=tol,
+            max_iter=max_iter,
+            reg_covar=reg_covar,
+            random_state=random_state,
+        ).fit(x)
+        weights[env, :k], means[env, :k], cov[env, :k] = (
+            model.weights_,
+            model.means_,
+            model.covariances_,
+        )
+        enabled[env, :k] = True
+        mean_ll[env] = model.score(x)
+        converged[env] = model.converged_
+        n_iter = max(n_iter, model.n_iter_)
+    as_t = lambda a: torch.as_tensor(a, dtype=points.dtype, device=points.device)  # noqa: E731
+    alive = mask.to(points.dtype)
+    return _canonical(
+        points,
+        alive,
+        alive.sum(1),
+        as_t(weights),
+        as_t(means),
+        as_t(cov),
+        torch.as_tensor(enabled, device=points.device),
+        reg_covar,
+        as_t(mean_ll),
+        n_iter,
+        torch.as_tensor(converged, device=points.device),
+    )
+
+
+def kmeans_sklearn(
+    points: torch.Tensor,
+    k: int | torch.Tensor,
+    mask: torch.Tensor | None = None,
+    *,
+    init: torch.Tensor | None = None,
+    tol: float = 0.01,
+    max_iter: int = 100,
+    rng: BatchRandom | None = None,
+    seed: int = 0,
+) -> KMeansResult:
+    """`kmeans` computed with scikit-learn, one environment at a time."""
+    mask = _as_mask(points, mask)
+    num_envs, num_points, dim = points.shape
+    ks = _as_k(k, num_envs, points.device).tolist()
+    k_max = max(ks) if ks else 1
+    data = points.detach().cpu().double().numpy()
+    alive_np = mask.cpu().numpy()
+    labels = np.zeros((num_envs, num_points), dtype=np.int64)
+    centroids = np.zeros((num_envs, k_max, dim))
+    inertia = np.zeros(num_envs)
+    n_iter = 0
+    for env, random_state in enumerate(_seeds(num_envs, rng, seed)):
+        x = data[env][alive_np[env]]
+        k_env = min(ks[env], len(x))
+        if k_env == 0:
+            continue
+        start = "k-means++" if init is None else init[env, :k_env].detach().cpu().double().numpy()
+        model = KMeans(
+            k_env, init=start, n_init=1, tol=tol, max_iter=max_iter, random_state=random_state
+        ).fit(x)
+        labels[env, alive_np[env]] = model.labels_
+        centroids[env, :k_env] = model.cluster_centers_
+        centroids[env, k_env:] = model.cluster_centers_[0]
+        inertia[env] = model.inertia_
+        n_iter = max(n_iter, model.n_iter_)
+    as_t = lambda a: torch.as_tensor(a, device=points.device)  # noqa: E731
+    return KMeansResult(
+        labels=as_t(labels),
+        centroids=as_t(centroids).to(points.dtype),
+        inertia=as_t(inertia).to(points.dtype),
+        n_iter=n_iter,
+    )
