@@ -13,6 +13,7 @@ integer mixer. Consequences:
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -71,6 +72,7 @@ class BatchRandom:
         self.device = torch.device(device)
         self.keys = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
         self.counters = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
+        self._elements: dict[int, torch.Tensor] = {}  # element indices per draw size
         self.seed(seed)
 
     def seed(self, seed: int | Sequence[int], env_ids: torch.Tensor | None = None) -> None:
@@ -100,11 +102,16 @@ class BatchRandom:
 
     def bits(self, shape: Sequence[int], env_ids: torch.Tensor | None = None) -> torch.Tensor:
         """Raw uint32 values (as int64) of shape `(len(env_ids), *shape)`; advances counters."""
-        ids = self._ids(env_ids)
-        numel = 1
-        for size in shape:
-            numel *= size
-        element = torch.arange(numel, device=self.device, dtype=torch.int64)
+        numel = math.prod(shape)
+        element = self._elements.get(numel)
+        if element is None:
+            element = torch.arange(numel, device=self.device, dtype=torch.int64)
+            self._elements[numel] = element
+        if env_ids is None:  # the common case: no gathers
+            values = _hash(self.keys[:, None], self.counters[:, None], element[None, :])
+            self.counters += 1
+            return values.reshape(self.num_envs, *shape)
+        ids = env_ids.to(self.device)
         values = _hash(self.keys[ids, None], self.counters[ids, None], element[None, :])
         self.counters[ids] += 1
         return values.reshape(len(ids), *shape)

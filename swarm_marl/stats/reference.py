@@ -13,8 +13,8 @@ from sklearn.cluster import KMeans
 from sklearn.mixture import GaussianMixture
 
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.stats.gmm import GaussianMixtureFit, _canonical
-from swarm_marl.stats.kmeans import KMeansResult, _as_k, _as_mask
+from swarm_marl.stats.mixture import GaussianMixtureFit, _canonical
+from swarm_marl.stats.clustering import KMeansResult, _as_k, _as_mask
 
 
 def _seeds(num_envs: int, rng: BatchRandom | None, seed: int) -> list[int]:
@@ -102,8 +102,8 @@ def kmeans_sklearn(
     """`kmeans` computed with scikit-learn, one environment at a time."""
     mask = _as_mask(points, mask)
     num_envs, num_points, dim = points.shape
-    ks = _as_k(k, num_envs, points.device).tolist()
-    k_max = max(ks) if ks else 1
+    ks_tensor, k_max = _as_k(k, num_envs, points.device)
+    ks = ks_tensor.tolist()
     data = points.detach().cpu().double().numpy()
     alive_np = mask.cpu().numpy()
     labels = np.zeros((num_envs, num_points), dtype=np.int64)

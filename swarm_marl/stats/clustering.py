@@ -35,11 +35,16 @@ def _as_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     return mask.to(torch.bool)
 
 
-def _as_k(k: int | torch.Tensor, num_envs: int, device: torch.device) -> torch.Tensor:
+def _as_k(k: int | torch.Tensor, num_envs: int, device: torch.device) -> tuple[torch.Tensor, int]:
+    """(B,) cluster counts and their maximum; k >= 1 is checked."""
+    if isinstance(k, int):
+        if k < 1:
+            raise ValueError(f"k must be >= 1, got {k}")
+        return torch.full((num_envs,), k, dtype=torch.int64, device=device), k
     ks = torch.as_tensor(k, device=device, dtype=torch.int64).expand(num_envs).clone()
     if ks.numel() and ks.min() < 1:
         raise ValueError(f"k must be >= 1, got {ks.tolist()}")
-    return ks
+    return ks, int(ks.max()) if ks.numel() else 1
 
 
 def masked_centre(points: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
@@ -76,12 +81,48 @@ def kmeans_plus_plus(
     return torch.stack(centres, dim=1)
 
 
-def _sq_distances(points: torch.Tensor, sq_norms: torch.Tensor, centroids: torch.Tensor):
-    """(B, N, K) squared distances via one batched matmul."""
-    cross = torch.baddbmm(
-        (centroids * centroids).sum(-1)[:, None, :], points, centroids.transpose(1, 2), alpha=-2.0
+def _cluster_scores(
+    features_t: torch.Tensor, centroids: torch.Tensor, bias: torch.Tensor
+) -> torch.Tensor:
+    """(B, K, N) |c_k|² + bias_k - 2 c_k·x_n: the squared distance minus |x_n|².
+
+    features_t: (B, D, N) points, feature-major. Written as a few fused multiply-adds
+    over contiguous (B, K, N) rows; a matmul with an inner size of 2 is slower on CPU.
+    """
+    scores = ((centroids * centroids).sum(-1) + bias)[:, :, None].expand(
+        -1, -1, features_t.shape[2]
     )
-    return cross.add_(sq_norms[..., None]).clamp_min_(0.0)
+    for d in range(features_t.shape[1]):
+        scores = torch.addcmul(
+            scores, centroids[:, :, d : d + 1], features_t[:, d : d + 1, :], value=-2.0
+        )
+    return scores
+
+
+def _nearest(scores: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Min and argmin over the (small) cluster axis of (B, K, N) scores: (B, N) each."""
+    best = scores[:, 0]
+    label = torch.zeros_like(best, dtype=torch.int64)
+    for k in range(1, scores.shape[1]):
+        better = scores[:, k] < best
+        best = torch.where(better, scores[:, k], best)
+        label = label.masked_fill(better, k)
+    return best, label
+
+
+def _relocate_empty(
+    centroids: torch.Tensor,
+    empty: torch.Tensor,
+    x: torch.Tensor,
+    mask: torch.Tensor,
+    closest: torch.Tensor,
+) -> None:
+    """Move the first empty cluster of each environment to its farthest alive point."""
+    rows = torch.nonzero(empty.any(1)).squeeze(1)
+    cluster = torch.arange(empty.shape[1], device=empty.device)
+    slot = torch.where(empty[rows], cluster, empty.shape[1]).amin(dim=1)
+    far = torch.where(mask[rows], closest[rows], -torch.inf).argmax(dim=1)
+    centroids[rows, slot] = x[rows, far]
 
 
 def kmeans(
@@ -105,8 +146,7 @@ def kmeans(
         raise ValueError(f"points must be (B, N, D), got shape {tuple(points.shape)}")
     num_envs, _, dim = points.shape
     mask = _as_mask(points, mask)
-    ks = _as_k(k, num_envs, points.device)
-    k_max = int(ks.max()) if num_envs else 1
+    ks, k_max = _as_k(k, num_envs, points.device)
     alive = mask.to(points.dtype)
     count = alive.sum(1)
     centre = masked_centre(points, alive)
@@ -126,35 +166,35 @@ def kmeans(
         centroids = init.to(points.dtype) - centre
     cluster = torch.arange(k_max, device=points.device)
     active = cluster[None, :] < ks[:, None]  # (B, K)
-    blocked = torch.where(active, 0.0, torch.inf).to(points.dtype)[:, None, :]
-    can_relocate = (count >= ks)[:, None]
+    blocked = torch.where(active, 0.0, torch.inf).to(points.dtype)  # (B, K)
+    relocatable = active & (count >= ks)[:, None]  # empties expected when too few points
+    augmented = torch.cat([x, alive[..., None]], dim=-1)  # (B, N, D+1); dead rows are zero
+    features_t = x.transpose(1, 2).contiguous()  # (B, D, N)
 
     todo: torch.Tensor | slice = slice(None)  # environments still iterating (all at first)
     n_iter = 0
     for n_iter in range(1, max_iter + 1):  # noqa: B007  (n_iter is reported)
-        xs, cs, alive_s, mask_s = x[todo], centroids[todo], alive[todo], mask[todo]
-        distances = _sq_distances(xs, sq_norms[todo], cs) + blocked[todo]
-        closest, labels = distances.min(dim=-1)
-        one_hot = torch.nn.functional.one_hot(labels, k_max).to(points.dtype) * alive_s[..., None]
-        sizes = one_hot.sum(1)  # (b, K)
-        sums = one_hot.transpose(1, 2) @ xs  # (b, K, D)
-        updated = torch.where(sizes[..., None] > 0, sums / sizes.clamp_min(1)[..., None], cs)
-        empty = active[todo] & (sizes == 0) & can_relocate[todo]
+        cs = centroids[todo]
+        scores = _cluster_scores(features_t[todo], cs, blocked[todo])
+        closest, labels = _nearest(scores)
+        one_hot = (labels[:, None, :] == cluster[None, :, None]).to(points.dtype)  # (b, K, N)
+        moments = torch.bmm(one_hot, augmented[todo])  # (b, K, D+1): sums, sizes
+        sizes = moments[..., dim]
+        updated = torch.where(
+            sizes[..., None] > 0, moments[..., :dim] / sizes.clamp_min(1)[..., None], cs
+        )
+        empty = (sizes == 0) & relocatable[todo]
         if bool(empty.any()):
-            rows = torch.nonzero(empty.any(1)).squeeze(1)
-            slot = torch.where(empty[rows], cluster, k_max).amin(dim=1)
-            far = torch.where(mask_s[rows], closest[rows], -1.0).argmax(dim=1)
-            updated[rows, slot] = xs[rows, far]
+            _relocate_empty(updated, empty, x[todo], mask[todo], closest + sq_norms[todo])
         moving = ((updated - cs) ** 2).sum((1, 2)) > tol_abs[todo]
         centroids[todo] = updated
         if not bool(moving.any()):
             break
         if not bool(moving.all()):
-            ids = torch.arange(num_envs, device=points.device)[todo]
-            todo = ids[moving]
+            todo = torch.arange(num_envs, device=points.device)[todo][moving]
 
-    distances = _sq_distances(x, sq_norms, centroids) + blocked
-    closest, labels = distances.min(dim=-1)
+    closest, labels = _nearest(_cluster_scores(features_t, centroids, blocked))
+    closest = (closest + sq_norms).clamp_min_(0.0)
     centroids = torch.where(active[..., None], centroids, centroids[:, :1]) + centre
     return KMeansResult(
         labels=torch.where(mask, labels, 0),

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import torch
 
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.stats.kmeans import _as_mask, kmeans, masked_centre
+from swarm_marl.stats.clustering import _as_mask, kmeans, masked_centre
 
 _LOG_2PI = math.log(2 * math.pi)
 
