@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from swarm_marl.stats.mixture import GaussianMixtureFit, fit_gmm
 from swarm_marl.stats.clustering import KMeansResult, kmeans, kmeans_plus_plus
+from swarm_marl.stats.mixture import GaussianMixtureFit, fit_gmm
 from swarm_marl.stats.reference import fit_gmm_sklearn, kmeans_sklearn
 
 

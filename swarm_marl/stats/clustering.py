@@ -27,7 +27,7 @@ class KMeansResult:
     n_iter: int  # Lloyd iterations of the slowest environment
 
 
-def _as_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+def as_point_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     if mask is None:
         return torch.ones(points.shape[:2], dtype=torch.bool, device=points.device)
     if mask.shape != points.shape[:2]:
@@ -35,7 +35,9 @@ def _as_mask(points: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
     return mask.to(torch.bool)
 
 
-def _as_k(k: int | torch.Tensor, num_envs: int, device: torch.device) -> tuple[torch.Tensor, int]:
+def as_cluster_counts(
+    k: int | torch.Tensor, num_envs: int, device: torch.device
+) -> tuple[torch.Tensor, int]:
     """(B,) cluster counts and their maximum; k >= 1 is checked."""
     if isinstance(k, int):
         if k < 1:
@@ -145,8 +147,8 @@ def kmeans(
     if points.dim() != 3:
         raise ValueError(f"points must be (B, N, D), got shape {tuple(points.shape)}")
     num_envs, _, dim = points.shape
-    mask = _as_mask(points, mask)
-    ks, k_max = _as_k(k, num_envs, points.device)
+    mask = as_point_mask(points, mask)
+    ks, k_max = as_cluster_counts(k, num_envs, points.device)
     alive = mask.to(points.dtype)
     count = alive.sum(1)
     centre = masked_centre(points, alive)

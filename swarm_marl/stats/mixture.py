@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import torch
 
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.stats.clustering import _as_mask, kmeans, masked_centre
+from swarm_marl.stats.clustering import as_point_mask, kmeans, masked_centre
 
 _LOG_2PI = math.log(2 * math.pi)
 
@@ -121,7 +121,7 @@ def fit_gmm(
         raise ValueError(f"points must be (B, N, 2), got shape {tuple(points.shape)}")
     if n_components < 1:
         raise ValueError(f"n_components must be >= 1, got {n_components}")
-    mask = _as_mask(points, mask)
+    mask = as_point_mask(points, mask)
     num_envs = points.shape[0]
     dtype, device = points.dtype, points.device
     alive = mask.to(dtype)
@@ -167,7 +167,7 @@ def fit_gmm(
 
     _, mean_ll = _e_step(features, alive, _log_density_coefficients(weights, means, cov, enabled))
     mean_ll = torch.where(count > 0, mean_ll, 0.0)
-    return _canonical(
+    return canonical_fit(
         points,
         alive,
         count,
@@ -182,7 +182,7 @@ def fit_gmm(
     )
 
 
-def _canonical(
+def canonical_fit(
     points: torch.Tensor,
     alive: torch.Tensor,
     count: torch.Tensor,

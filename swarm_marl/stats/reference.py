@@ -13,8 +13,8 @@ from sklearn.cluster import KMeans
 from sklearn.mixture import GaussianMixture
 
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.stats.mixture import GaussianMixtureFit, _canonical
-from swarm_marl.stats.clustering import KMeansResult, _as_k, _as_mask
+from swarm_marl.stats.clustering import KMeansResult, as_cluster_counts, as_point_mask
+from swarm_marl.stats.mixture import GaussianMixtureFit, canonical_fit
 
 
 def _seeds(num_envs: int, rng: BatchRandom | None, seed: int) -> list[int]:
@@ -38,7 +38,7 @@ def fit_gmm_sklearn(
     seed: int = 0,
 ) -> GaussianMixtureFit:
     """`fit_gmm` computed with scikit-learn, one environment at a time (no warm start)."""
-    mask = _as_mask(points, mask)
+    mask = as_point_mask(points, mask)
     num_envs = points.shape[0]
     data = points.detach().cpu().double().numpy()
     alive_np = mask.cpu().numpy()
@@ -73,7 +73,7 @@ def fit_gmm_sklearn(
         n_iter = max(n_iter, model.n_iter_)
     as_t = lambda a: torch.as_tensor(a, dtype=points.dtype, device=points.device)  # noqa: E731
     alive = mask.to(points.dtype)
-    return _canonical(
+    return canonical_fit(
         points,
         alive,
         alive.sum(1),
@@ -100,9 +100,9 @@ def kmeans_sklearn(
     seed: int = 0,
 ) -> KMeansResult:
     """`kmeans` computed with scikit-learn, one environment at a time."""
-    mask = _as_mask(points, mask)
+    mask = as_point_mask(points, mask)
     num_envs, num_points, dim = points.shape
-    ks_tensor, k_max = _as_k(k, num_envs, points.device)
+    ks_tensor, k_max = as_cluster_counts(k, num_envs, points.device)
     ks = ks_tensor.tolist()
     data = points.detach().cpu().double().numpy()
     alive_np = mask.cpu().numpy()
