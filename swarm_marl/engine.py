@@ -21,6 +21,7 @@ import torch
 
 from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
 from swarm_marl.config import ScenarioConfig, load_scenario
+from swarm_marl.control import DecodedAction, GroupController, check_action
 from swarm_marl.core import (
     BatchRandom,
     EngagementOutcome,
@@ -28,6 +29,7 @@ from swarm_marl.core import (
     resolve_engagement,
     rollout,
 )
+from swarm_marl.observation import SwarmObserver, observation_size
 from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
 
@@ -44,7 +46,8 @@ COUNTER_KEYS = (
 """Per-step event counts reported by `step_controls`, each (B,) int64."""
 
 # Salts keep the random streams of different consumers apart under one seed.
-_SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT = 11, 23, 37, 41
+_SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
+SIDES = ("commander", "adversary")
 
 
 @dataclass
@@ -57,6 +60,8 @@ class StepOutcome:
     terminated: torch.Tensor  # bool: a side has no units left
     truncated: torch.Tensor  # bool: max_cycles reached without termination
     counters: dict[str, torch.Tensor]  # COUNTER_KEYS plus alive counts, int64
+    observations: dict[str, torch.Tensor] | None = None  # per side (B, D), from `step`
+    decoded: dict[str, DecodedAction] | None = None  # per side decoded high-level action
 
 
 class SwarmEngagement:
@@ -112,6 +117,12 @@ class SwarmEngagement:
         self.engagement_rng = BatchRandom(num_envs, self.device, salt=_ENGAGEMENT_SALT)
         self.adversary_rng = BatchRandom(num_envs, self.device, salt=_ADVERSARY_SALT)
         self.commander_rng = BatchRandom(num_envs, self.device, salt=_COMMANDER_SALT)
+        self.stats_rng = BatchRandom(num_envs, self.device, salt=_STATS_SALT)
+        self.observer = SwarmObserver(cfg, num_envs, self.device, self.stats_rng)
+        self.group_controller = GroupController(cfg, self.device)
+        self.observation_size = observation_size(cfg)
+        self.action_size = cfg.action.action_size
+        self.last_decoded: dict[str, DecodedAction] = {}
 
         self.commander_state = torch.zeros(
             num_envs, self.num_commander_units, 5, device=self.device
@@ -135,7 +146,13 @@ class SwarmEngagement:
     # ------------------------------------------------------------------ state access
     @property
     def random_streams(self) -> tuple[BatchRandom, ...]:
-        return (self.spawn_rng, self.engagement_rng, self.adversary_rng, self.commander_rng)
+        return (
+            self.spawn_rng,
+            self.engagement_rng,
+            self.adversary_rng,
+            self.commander_rng,
+            self.stats_rng,
+        )
 
     @property
     def time(self) -> torch.Tensor:
@@ -191,6 +208,7 @@ class SwarmEngagement:
         self.step_count[ids] = 0
         for total in self.episode_totals.values():
             total[ids] = 0
+        self.observer.reset(ids)
         if self.strategy is not None:
             self.strategy.reset(ids, self.adversary_view(), self.adversary_rng)
 
@@ -299,6 +317,54 @@ class SwarmEngagement:
             truncated=truncated,
             counters=counters,
         )
+
+    # ------------------------------------------------------------------ high level
+    @property
+    def external_adversary(self) -> bool:
+        return self.strategy is None
+
+    def observe(self) -> dict[str, torch.Tensor]:
+        """(B, D) float32 observations of both sides for the current state."""
+        time_left = 1.0 - (self.step_count.float() / self.config.max_cycles).clamp(0.0, 1.0)
+        return self.observer.observe(
+            (self.commander_state, self.commander_alive),
+            (self.adversary_state, self.adversary_alive),
+            time_left,
+        )
+
+    def decode(self, side: str, action: torch.Tensor) -> DecodedAction:
+        """Turn one side's (B, 1+4G) action into per-unit controls (see `control`)."""
+        action = check_action(side, action, self.num_envs, self.action_size)
+        state, alive, rng = (
+            (self.commander_state, self.commander_alive, self.commander_rng)
+            if side == "commander"
+            else (self.adversary_state, self.adversary_alive, self.adversary_rng)
+        )
+        return self.group_controller.decode(action, state, alive, rng)
+
+    def step(
+        self, commander_action: torch.Tensor, adversary_action: torch.Tensor | None = None
+    ) -> StepOutcome:
+        """One full decision step from high-level actions (paper Algorithm 1).
+
+        Decodes the commander's (and an external adversary's) action into per-unit
+        controls, advances the simulation, and observes the new state. A scripted
+        adversary ignores `adversary_action`; an external one requires it.
+        """
+        if self.external_adversary and adversary_action is None:
+            raise ValueError("adversary is external: pass adversary_action to step")
+        decoded = {"commander": self.decode("commander", commander_action)}
+        if self.external_adversary:
+            decoded["adversary"] = self.decode("adversary", adversary_action)
+            adversary_controls = decoded["adversary"].controls
+        else:
+            adversary_controls = None
+        outcome = self.step_controls(decoded["commander"].controls, adversary_controls)
+        with self.timer.phase("observation"):
+            outcome.observations = self.observe()
+        outcome.decoded = decoded
+        self.last_decoded = decoded
+        return outcome
 
     def _outside_map(self, state: torch.Tensor) -> torch.Tensor:
         """(B, N) True where a unit lies beyond the map plus its margin."""

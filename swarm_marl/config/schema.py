@@ -160,6 +160,34 @@ class AdversaryRewardConfig(Section):
     time: float = 0.0
 
 
+class ObservationConfig(Section):
+    """Gaussian-mixture summary of each swarm (paper Eq. rlstate)."""
+
+    layout: Literal["extended", "paper"] = "extended"
+    """`paper`: the 36 numbers; `extended`: those, then weights, alive fractions, time left."""
+    n_components: Annotated[int, Field(ge=1, le=8)] = 3
+    tol: PositiveFloat = 0.01
+    max_iter: Annotated[int, Field(ge=1, le=1000)] = 100
+    min_std: PositiveFloat = 10.0
+    """Covariance floor as a standard deviation in metres (regularises coincident units)."""
+
+
+class ActionConfig(Section):
+    """High-level action: group count, then per group the control distribution."""
+
+    max_groups: Annotated[int, Field(ge=1, le=10)] = 5
+    group_features: Literal["positions", "positions_velocities"] = "positions"
+    """What k-means clusters on: unit positions, or positions and velocity vectors."""
+    std_max: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] = [50.0, 0.4]
+    """Largest control standard deviation [u_v (m/s²), u_ω (rad/s²)]; variance = std²."""
+    tol: PositiveFloat = 0.01
+    max_iter: Annotated[int, Field(ge=1, le=1000)] = 100
+
+    @property
+    def action_size(self) -> int:
+        return 1 + 4 * self.max_groups
+
+
 class ScenarioConfig(Section):
     """A whole engagement scenario, as stored in `envs/<name>.yaml`."""
 
@@ -175,3 +203,7 @@ class ScenarioConfig(Section):
     adversary_reward: AdversaryRewardConfig = AdversaryRewardConfig()
     max_cycles: Annotated[int, Field(ge=1, le=100_000)] = 40
     """Decision steps before truncation."""
+    observation: ObservationConfig = ObservationConfig()
+    action: ActionConfig = ActionConfig()
+    stats_backend: Literal["torch", "sklearn"] = "torch"
+    """Who fits the GMMs and k-means: batched torch, or scikit-learn (the reference)."""

@@ -63,11 +63,30 @@ def _pick_by_weight(weights: torch.Tensor, uniform: torch.Tensor) -> torch.Tenso
     return index.clamp_(max=weights.shape[1] - 1)
 
 
+def canonical_point_order(points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """(B, N) permutation sorting alive points lexicographically by their features, dead last.
+
+    Random picks made along this order depend on where points are, not on unit indices,
+    so seeded initialisations are invariant to permuting the units.
+    """
+    order = torch.arange(points.shape[1], device=points.device).expand(points.shape[:2])
+    for d in reversed(range(points.shape[2])):  # stable sorts: last key first
+        key = torch.gather(points[..., d], 1, order)
+        order = torch.gather(order, 1, key.argsort(dim=1, stable=True))
+    dead_last = torch.gather((~mask).to(torch.int8), 1, order).argsort(dim=1, stable=True)
+    return torch.gather(order, 1, dead_last)
+
+
 def kmeans_plus_plus(
     points: torch.Tensor, mask: torch.Tensor, k_max: int, rng: BatchRandom
 ) -> torch.Tensor:
-    """(B, k_max, D) seeds: first uniform over alive points, then ∝ squared distance."""
-    alive = mask.to(points.dtype)
+    """(B, k_max, D) seeds: first uniform over alive points, then ∝ squared distance.
+
+    Points are visited in `canonical_point_order`, so the seeds do not depend on unit order.
+    """
+    order = canonical_point_order(points, mask)
+    points = torch.gather(points, 1, order[..., None].expand_as(points))
+    alive = torch.gather(mask, 1, order).to(points.dtype)
     uniform = rng.uniform((k_max,))
     rows = torch.arange(len(points), device=points.device)
     centre = points[rows, _pick_by_weight(alive, uniform[:, 0])]

@@ -7,9 +7,12 @@ component order as the torch backend, so the two are interchangeable.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import torch
 from sklearn.cluster import KMeans
+from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
 from swarm_marl.core.rng import BatchRandom
@@ -54,6 +57,11 @@ def fit_gmm_sklearn(
         k = min(n_components, len(x))
         if k == 0:
             continue
+        if len(x) == 1:  # scikit-learn needs two samples; the fit is the point itself
+            weights[env, 0], means[env, 0] = 1.0, x[0]
+            enabled[env, 0] = True
+            mean_ll[env] = -np.log(2 * np.pi) - np.log(reg_covar)  # log N(x | x, reg·I)
+            continue
         model = GaussianMixture(
             k,
             covariance_type="full",
@@ -61,7 +69,10 @@ def fit_gmm_sklearn(
             max_iter=max_iter,
             reg_covar=reg_covar,
             random_state=random_state,
-        ).fit(x)
+        )
+        with warnings.catch_warnings():  # duplicate points: fewer distinct clusters is fine
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            model.fit(x)
         weights[env, :k], means[env, :k], cov[env, :k] = (
             model.weights_,
             model.means_,
@@ -118,7 +129,10 @@ def kmeans_sklearn(
         start = "k-means++" if init is None else init[env, :k_env].detach().cpu().double().numpy()
         model = KMeans(
             k_env, init=start, n_init=1, tol=tol, max_iter=max_iter, random_state=random_state
-        ).fit(x)
+        )
+        with warnings.catch_warnings():  # duplicate points: fewer distinct clusters is fine
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            model.fit(x)
         labels[env, alive_np[env]] = model.labels_
         centroids[env, :k_env] = model.cluster_centers_
         centroids[env, k_env:] = model.cluster_centers_[0]

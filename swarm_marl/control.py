@@ -1,0 +1,116 @@
+"""High-level action → per-unit controls (paper §III.A, Algorithm 1 steps 3-5).
+
+Action: float32 in [-1, 1], length `1 + 4·G` (G = `action.max_groups`, 5 → 21).
+Finite values outside [-1, 1] are clipped.
+
+* `a[0]` → group count: [-1, 1] split into G equal bins, bin j means j + 1 groups;
+* slot g (`a[1+4g : 5+4g]`) = `[μ_v, μ_ω, σ²_v, σ²_ω]`: means scale to the control bounds
+  (`a · u_max`), variances map [-1, 1] → [0, std_max²];
+* k-means (seeded k-means++ in canonical point order, tolerance `action.tol`) splits the
+  alive units into `min(group count, alive)` groups on their normalised positions
+  (optionally also velocity vectors);
+* groups take slots in order of their centroid's x (slot 0 = westernmost group), so the
+  assignment is deterministic and does not depend on unit indices; unused slots are
+  ignored (as in the paper);
+* each unit draws `u ~ N(μ_slot, σ²_slot)` from the environment's own random stream.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+from swarm_marl.config import ScenarioConfig
+from swarm_marl.core.rng import BatchRandom
+from swarm_marl.stats import get_backend
+
+
+@dataclass
+class DecodedAction:
+    controls: torch.Tensor  # (B, N, 2) sampled [u_v, u_ω] (zero for dead units)
+    slots: torch.Tensor  # (B, N) slot of each unit's group, -1 for dead units
+    group_count: torch.Tensor  # (B,) groups formed: min(requested, alive), 0 if none alive
+    requested_groups: torch.Tensor  # (B,) group count the action asked for
+    means: torch.Tensor  # (B, G, 2) per-slot control means
+    stds: torch.Tensor  # (B, G, 2) per-slot control standard deviations
+
+
+def check_action(name: str, action: torch.Tensor, num_envs: int, size: int) -> torch.Tensor:
+    """Validate a (B, size) action: a clear error naming `name` and the problem."""
+    if not isinstance(action, torch.Tensor):
+        raise TypeError(f"{name}: action must be a torch.Tensor of shape ({num_envs}, {size})")
+    if tuple(action.shape) != (num_envs, size):
+        raise ValueError(
+            f"{name}: action must have shape ({num_envs}, {size}), got {tuple(action.shape)}"
+        )
+    if not action.dtype.is_floating_point:
+        raise TypeError(f"{name}: action dtype must be floating point, got {action.dtype}")
+    if not bool(torch.isfinite(action).all()):
+        raise ValueError(f"{name}: action contains NaN or inf")
+    return action.to(torch.float32).clamp(-1.0, 1.0)
+
+
+class GroupController:
+    """Decodes one side's high-level actions for a batch of environments."""
+
+    def __init__(self, config: ScenarioConfig, device: torch.device) -> None:
+        self.config = config
+        self.device = device
+        self.backend = get_backend(config.stats_backend)
+        limits = config.dynamics
+        self.max_groups = config.action.max_groups
+        self.action_size = config.action.action_size
+        self.control_bound = torch.tensor([limits.u_v_max, limits.u_omega_max], device=device)
+        self.variance_max = torch.tensor(config.action.std_max, device=device) ** 2
+        self.position_scale = torch.tensor([config.map.width, config.map.height], device=device)
+
+    def group_count(self, action: torch.Tensor) -> torch.Tensor:
+        """(B,) requested group count from a clipped action's first entry."""
+        bins = ((action[:, 0] + 1.0) * 0.5 * self.max_groups).floor().long() + 1
+        return bins.clamp(1, self.max_groups)
+
+    def features(self, state: torch.Tensor) -> torch.Tensor:
+        """(B, N, D) what k-means clusters on."""
+        positions = state[..., :2] / self.position_scale
+        if self.config.action.group_features == "positions":
+            return positions
+        v_max = self.config.dynamics.v_max
+        velocity = torch.stack([torch.cos(state[..., 2]), torch.sin(state[..., 2])], -1)
+        return torch.cat([positions, velocity * (state[..., 3:4] / v_max) * 0.1], dim=-1)
+
+    def decode(
+        self, action: torch.Tensor, state: torch.Tensor, alive: torch.Tensor, rng: BatchRandom
+    ) -> DecodedAction:
+        """(B, 1+4G) clipped action, (B, N, 5) state, (B, N) alive → per-unit controls."""
+        num_envs, num_units = alive.shape
+        requested = self.group_count(action)
+        alive_count = alive.sum(1)
+        k = torch.minimum(requested, alive_count.clamp_min(1))
+        params = action[:, 1:].view(num_envs, self.max_groups, 4)
+        means = params[..., :2] * self.control_bound
+        stds = torch.sqrt((params[..., 2:] + 1.0) * 0.5 * self.variance_max)
+
+        cfg = self.config.action
+        clusters = self.backend.kmeans(
+            self.features(state), k, alive, tol=cfg.tol, max_iter=cfg.max_iter, rng=rng
+        )
+        # Slot of a cluster = rank of its centroid x among the env's k clusters.
+        cluster = torch.arange(clusters.centroids.shape[1], device=self.device)
+        key = torch.where(cluster[None, :] < k[:, None], clusters.centroids[..., 0], torch.inf)
+        rank = key.argsort(dim=1, stable=True).argsort(dim=1)
+        slots = torch.gather(rank, 1, clusters.labels)
+        slots = torch.where(alive, slots, -1)
+
+        noise = rng.normal((num_units, 2))
+        unit_slot = slots.clamp_min(0)[..., None].expand(-1, -1, 2)
+        controls = torch.gather(means, 1, unit_slot) + torch.gather(stds, 1, unit_slot) * noise
+        controls = torch.where(alive[..., None], controls, 0.0)
+        return DecodedAction(
+            controls=controls,
+            slots=slots,
+            group_count=torch.where(alive_count > 0, k, 0),
+            requested_groups=requested,
+            means=means,
+            stds=stds,
+        )

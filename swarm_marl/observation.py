@@ -1,0 +1,186 @@
+"""Observations: Gaussian-mixture summaries of both swarms (paper §III.A, Eq. rlstate).
+
+Layout of one side's vector (own swarm first, then the other swarm):
+
+* paper part, 2 × 6K numbers (K = `observation.n_components`, 3 by default → 36):
+  per swarm, per component `[μx, μy, σxx, σxy, σyx, σyy]`;
+* extended part (`layout: extended`, the default), 2K + 3 more: per swarm the K mixture
+  weights, then own alive fraction, other alive fraction, fraction of time left.
+
+Positions are divided by the map width (x) and height (y), so the map spans
+[-0.5, 0.5]²; covariances are those of the normalised positions. Components are in
+canonical order (by μx). The GMM is warm-started from the previous decision step and
+cold-started (seeded k-means++) after a reset. Empty components and swarms follow the
+encoding of `swarm_marl.stats.mixture` (weight 0, mean at the swarm centroid or the
+map centre, covariance = the floor), so the vector is always finite and inside
+`observation_bounds`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from swarm_marl.config import ScenarioConfig
+from swarm_marl.core.rng import BatchRandom
+from swarm_marl.stats import GaussianMixtureFit, get_backend
+
+
+def observation_size(config: ScenarioConfig) -> int:
+    """Length of one side's observation vector."""
+    k = config.observation.n_components
+    paper = 2 * 6 * k
+    return paper if config.observation.layout == "paper" else paper + 2 * k + 3
+
+
+def position_scale(config: ScenarioConfig) -> tuple[float, float]:
+    """Divisors normalising x and y (the map width and height)."""
+    return config.map.width, config.map.height
+
+
+def _reg_covar(config: ScenarioConfig) -> float:
+    """Covariance floor in normalised units, from `observation.min_std` metres."""
+    return (config.observation.min_std / max(position_scale(config))) ** 2
+
+
+def observation_bounds(config: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
+    """float32 (low, high) of one side's observation vector (a Gymnasium Box)."""
+    width, height = position_scale(config)
+    margin = config.map.out_of_bounds_margin
+    bx, by = 0.5 + margin / width, 0.5 + margin / height  # alive units stay within these
+    reg = _reg_covar(config)
+    k = config.observation.n_components
+    cov_high = max(bx, by) ** 2 + reg
+    low_component = [-bx, -by, 0.0, -cov_high, -cov_high, 0.0]
+    high_component = [bx, by, cov_high, cov_high, cov_high, cov_high]
+    low = low_component * (2 * k)
+    high = high_component * (2 * k)
+    if config.observation.layout == "extended":
+        low += [0.0] * (2 * k + 3)
+        high += [1.0] * (2 * k + 3)
+    return np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
+
+
+@dataclass
+class SwarmSummary:
+    """One side's fitted mixture in normalised coordinates, plus its alive fraction."""
+
+    fit: GaussianMixtureFit
+    alive_fraction: torch.Tensor  # (B,)
+
+    def flat(self) -> torch.Tensor:
+        """(B, 6K) `[μx, μy, σxx, σxy, σyx, σyy]` per component."""
+        cov = self.fit.covariances.flatten(-2)  # (B, K, 4)
+        return torch.cat([self.fit.means, cov], dim=-1).flatten(1)
+
+
+class SwarmObserver:
+    """Fits both swarms each decision step, warm-starting from the previous fit."""
+
+    def __init__(
+        self, config: ScenarioConfig, num_envs: int, device: torch.device, rng: BatchRandom
+    ) -> None:
+        self.config = config
+        self.num_envs = num_envs
+        self.device = device
+        self.rng = rng
+        self.backend = get_backend(config.stats_backend)
+        self.scale = torch.tensor(position_scale(config), device=device)
+        self.reg_covar = _reg_covar(config)
+        self.low, self.high = (
+            torch.as_tensor(b, device=device) for b in observation_bounds(config)
+        )
+        self._previous: dict[str, GaussianMixtureFit | None] = {
+            "commander": None,
+            "adversary": None,
+        }
+        self._warm = torch.zeros(num_envs, dtype=torch.bool, device=device)
+        self.latest: dict[str, SwarmSummary] = {}
+
+    def reset(self, env_ids: torch.Tensor) -> None:
+        """Forget the warm start of `env_ids` (their next fit starts cold)."""
+        self._warm[env_ids] = False
+
+    def summarise(self, side: str, state: torch.Tensor, alive: torch.Tensor) -> SwarmSummary:
+        """Fit one side's (B, N, 5) swarm; stores the fit for the next warm start."""
+        cfg = self.config.observation
+        points = state[..., :2] / self.scale
+        options = dict(tol=cfg.tol, max_iter=cfg.max_iter, reg_covar=self.reg_covar)
+        previous = self._previous[side]
+        warm = self._warm if previous is not None else torch.zeros_like(self._warm)
+        if bool(warm.all()) and self.backend.name == "torch":
+            fit = self.backend.fit_gmm(points, alive, cfg.n_components, init=previous, **options)
+        elif bool(warm.any()) and self.backend.name == "torch":
+            fit = self._fit_mixed(points, alive, previous, warm, options)
+        else:
+            fit = self.backend.fit_gmm(points, alive, cfg.n_components, rng=self.rng, **options)
+        self._previous[side] = fit
+        alive_fraction = alive.float().mean(1)
+        summary = SwarmSummary(fit=fit, alive_fraction=alive_fraction)
+        self.latest[side] = summary
+        return summary
+
+    def _fit_mixed(self, points, alive, previous, warm, options) -> GaussianMixtureFit:
+        """Warm-start the environments that have a previous fit, cold-start the others."""
+        n = self.config.observation.n_components
+        warm_ids, cold_ids = torch.nonzero(warm).squeeze(1), torch.nonzero(~warm).squeeze(1)
+        init = GaussianMixtureFit(
+            previous.weights[warm_ids],
+            previous.means[warm_ids],
+            previous.covariances[warm_ids],
+            previous.mean_log_likelihood[warm_ids],
+            previous.n_iter,
+            previous.converged[warm_ids],
+        )
+        hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **options)
+        cold_rng = _SubsetRandom(self.rng, cold_ids)
+        cold = self.backend.fit_gmm(points[cold_ids], alive[cold_ids], n, rng=cold_rng, **options)
+        fields = {}
+        for name in ("weights", "means", "covariances", "mean_log_likelihood", "converged"):
+            merged = getattr(previous, name).clone()
+            merged[warm_ids] = getattr(hot, name)
+            merged[cold_ids] = getattr(cold, name)
+            fields[name] = merged
+        return GaussianMixtureFit(n_iter=max(hot.n_iter, cold.n_iter), **fields)
+
+    def observe(
+        self,
+        commander: tuple[torch.Tensor, torch.Tensor],
+        adversary: tuple[torch.Tensor, torch.Tensor],
+        time_left: torch.Tensor,
+    ) -> dict[str, torch.Tensor]:
+        """(B, D) float32 observations of both sides from (state, alive) pairs."""
+        own = self.summarise("commander", *commander)
+        other = self.summarise("adversary", *adversary)
+        self._warm[:] = True
+        views = {"commander": (own, other), "adversary": (other, own)}
+        return {side: self._vector(a, b, time_left) for side, (a, b) in views.items()}
+
+    def _vector(self, own: SwarmSummary, other: SwarmSummary, time_left: torch.Tensor):
+        parts = [own.flat(), other.flat()]
+        if self.config.observation.layout == "extended":
+            parts += [
+                own.fit.weights,
+                other.fit.weights,
+                own.alive_fraction[:, None],
+                other.alive_fraction[:, None],
+                time_left[:, None],
+            ]
+        vector = torch.cat(parts, dim=1).to(torch.float32)
+        vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
+        return torch.maximum(torch.minimum(vector, self.high), self.low)
+
+
+class _SubsetRandom:
+    """A view of some environments' streams of a BatchRandom (for a sub-batch fit)."""
+
+    def __init__(self, rng: BatchRandom, env_ids: torch.Tensor) -> None:
+        self.rng, self.env_ids = rng, env_ids
+
+    def uniform(self, shape):
+        return self.rng.uniform(shape, self.env_ids)
+
+    def bits(self, shape):
+        return self.rng.bits(shape, self.env_ids)

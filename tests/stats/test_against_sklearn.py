@@ -1,0 +1,73 @@
+"""Batched torch GMM and k-means against scikit-learn on random multi-blob swarms."""
+
+import numpy as np
+import pytest
+import torch
+
+from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
+
+
+def random_swarms(count=120, points=100, seed=0):
+    """`count` swarms of `points` units, each drawn from 1-3 random anisotropic blobs."""
+    gen = np.random.default_rng(seed)
+    swarms = []
+    for _ in range(count):
+        blobs = gen.integers(1, 4)
+        sizes = gen.multinomial(points, np.ones(blobs) / blobs)
+        parts = [
+            gen.normal(size=(n, 2)) @ gen.normal(0, 0.15, (2, 2)) + gen.uniform(-1, 1, 2)
+            for n in sizes
+        ]
+        swarms.append(np.concatenate(parts))
+    return torch.tensor(np.stack(swarms))
+
+
+@pytest.fixture(scope="module")
+def swarms():
+    return random_swarms()
+
+
+def test_gmm_log_likelihood_matches_sklearn_in_the_median(swarms):
+    ours = fit_gmm(swarms.float(), seed=1).mean_log_likelihood.double()
+    reference = fit_gmm_sklearn(swarms, seed=1).mean_log_likelihood
+    # reference check of our own scoring: sklearn's score_samples on our parameters
+    gap = (ours - reference).numpy()
+    assert np.median(gap) >= -0.01, f"median gap {np.median(gap):.4f} nats"
+    assert np.isfinite(gap).all()
+
+
+def test_our_reported_log_likelihood_is_the_sklearn_score_of_our_parameters(swarms):
+    from sklearn.mixture import GaussianMixture
+
+    fit = fit_gmm(swarms[:10].double(), seed=0)
+    for env in range(10):
+        model = GaussianMixture(3, covariance_type="full")
+        model.weights_ = fit.weights[env].numpy()
+        model.means_ = fit.means[env].numpy()
+        model.covariances_ = fit.covariances[env].numpy()
+        model.precisions_cholesky_ = np.linalg.cholesky(np.linalg.inv(model.covariances_))
+        expected = model.score(swarms[env].numpy())
+        assert fit.mean_log_likelihood[env].item() == pytest.approx(expected, abs=1e-6)
+
+
+def test_kmeans_inertia_matches_sklearn_in_the_median(swarms):
+    for k in (2, 3, 5):
+        ours = kmeans(swarms.float(), k, seed=2).inertia.double()
+        reference = kmeans_sklearn(swarms, k, seed=2).inertia
+        ratio = (ours / reference).numpy()
+        assert np.median(ratio) <= 1.02, f"k={k}: median inertia ratio {np.median(ratio):.4f}"
+
+
+def test_kmeans_inertia_is_what_the_labels_and_centroids_say(swarms):
+    result = kmeans(swarms.double(), 3, seed=0)
+    centres = torch.gather(result.centroids, 1, result.labels[..., None].expand(-1, -1, 2))
+    torch.testing.assert_close(result.inertia, ((swarms - centres) ** 2).sum((1, 2)))
+
+
+def test_per_environment_k(swarms):
+    k = torch.tensor([1, 2, 3, 4, 5] * 24)
+    result = kmeans(swarms.float(), k, seed=0)
+    assert (result.labels < k[:, None]).all()
+    used = [len(torch.unique(result.labels[i])) for i in range(len(k))]
+    assert used == k.tolist()
+    assert result.centroids.shape == (120, 5, 2)

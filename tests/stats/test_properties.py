@@ -1,0 +1,143 @@
+"""Masking, permutation invariance, degenerate swarms, determinism, warm starts, errors."""
+
+import pytest
+import torch
+
+from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
+from tests.stats.test_against_sklearn import random_swarms
+
+SWARMS = random_swarms(count=16, seed=5).float()
+
+
+def with_dead(points, dead=20):
+    mask = torch.ones(points.shape[:2], dtype=torch.bool)
+    mask[:, -dead:] = False
+    return mask
+
+
+def test_masked_units_have_no_influence():
+    mask = with_dead(SWARMS)
+    moved = SWARMS.clone()
+    moved[:, -20:] = torch.randn(16, 20, 2) * 1e4 + 5e4  # dead units far away
+    for fit in (fit_gmm, fit_gmm_sklearn):
+        a, b = fit(SWARMS, mask, seed=3), fit(moved, mask, seed=3)
+        torch.testing.assert_close(a.means, b.means, atol=1e-4, rtol=0)
+        torch.testing.assert_close(a.covariances, b.covariances, atol=1e-4, rtol=0)
+        torch.testing.assert_close(a.mean_log_likelihood, b.mean_log_likelihood, atol=1e-4, rtol=0)
+    for cluster in (kmeans, kmeans_sklearn):
+        a, b = cluster(SWARMS, 3, mask, seed=3), cluster(moved, 3, mask, seed=3)
+        torch.testing.assert_close(a.centroids, b.centroids, atol=1e-4, rtol=0)
+        assert torch.equal(a.labels[mask], b.labels[mask])
+
+
+def test_results_do_not_depend_on_unit_order():
+    perm = torch.randperm(SWARMS.shape[1], generator=torch.Generator().manual_seed(0))
+    a, b = fit_gmm(SWARMS, seed=4), fit_gmm(SWARMS[:, perm], seed=4)
+    torch.testing.assert_close(a.means, b.means, atol=1e-5, rtol=0)
+    torch.testing.assert_close(a.weights, b.weights, atol=1e-5, rtol=0)
+    c, d = kmeans(SWARMS, 4, seed=4), kmeans(SWARMS[:, perm], 4, seed=4)
+    torch.testing.assert_close(c.centroids, d.centroids, atol=1e-5, rtol=0)
+    assert torch.equal(c.labels[:, perm], d.labels)
+
+
+def test_components_come_in_canonical_order():
+    fit = fit_gmm(SWARMS, seed=0)
+    enabled = fit.weights > 0
+    x = torch.where(enabled, fit.means[..., 0], torch.inf)
+    assert (x.diff(dim=1) >= 0).all()
+
+
+def degenerate_batch():
+    """Env 0: none alive; 1: one unit; 2: two coincident; 3: all coincident; 4: two apart."""
+    points = torch.randn(5, 10, 2)
+    mask = torch.zeros(5, 10, dtype=torch.bool)
+    mask[1, 3] = True
+    points[2, :2] = torch.tensor([0.3, -0.2])
+    mask[2, :2] = True
+    points[3] = torch.tensor([0.1, 0.1])
+    mask[3] = True
+    points[4, :2] = torch.tensor([[0.0, 0.0], [1.0, 1.0]])
+    mask[4, :2] = True
+    return points, mask
+
+
+@pytest.mark.parametrize("fit", [fit_gmm, fit_gmm_sklearn], ids=["torch", "sklearn"])
+def test_degenerate_swarms_have_the_documented_finite_encoding(fit):
+    points, mask = degenerate_batch()
+    reg = 1e-4
+    result = fit(points, mask, reg_covar=reg, seed=0)
+    for tensor in (result.weights, result.means, result.covariances, result.mean_log_likelihood):
+        assert torch.isfinite(tensor).all()
+    assert result.weights[0].sum() == 0 and (result.means[0] == 0).all()
+    torch.testing.assert_close(result.covariances[0], torch.eye(2).expand(3, 2, 2) * reg)
+    torch.testing.assert_close(result.weights.sum(1)[1:], torch.ones(4))
+    # one unit: one component on it, with the floor covariance
+    assert result.weights[1].tolist() == [1.0, 0.0, 0.0]
+    torch.testing.assert_close(result.means[1, 0], points[1, 3])
+    torch.testing.assert_close(result.covariances[1, 0], torch.eye(2) * reg, atol=1e-7, rtol=0)
+    # empty components sit at the swarm centroid
+    torch.testing.assert_close(result.means[1, 1:], points[1, 3].expand(2, 2))
+    # all covariances positive definite
+    det = torch.linalg.det(result.covariances.double())
+    assert (det > 0).all()
+
+
+@pytest.mark.parametrize("cluster", [kmeans, kmeans_sklearn], ids=["torch", "sklearn"])
+def test_degenerate_swarms_cluster_finitely(cluster):
+    points, mask = degenerate_batch()
+    result = cluster(points, 3, mask, seed=0)
+    assert torch.isfinite(result.centroids).all() and torch.isfinite(result.inertia).all()
+    assert (result.labels[~mask] == 0).all()
+    assert result.inertia[3] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_same_seed_same_fit_other_seed_can_differ():
+    a, b = fit_gmm(SWARMS, seed=9), fit_gmm(SWARMS, seed=9)
+    assert torch.equal(a.means, b.means)
+    c, d = kmeans(SWARMS, 5, seed=1), kmeans(SWARMS, 5, seed=1)
+    assert torch.equal(c.centroids, d.centroids)
+    others = [kmeans(SWARMS, 5, seed=s).centroids for s in range(2, 6)]
+    assert any(not torch.equal(c.centroids, o) for o in others)
+
+
+def test_batch_entries_are_independent():
+    alone = fit_gmm(SWARMS[3:4], seed=0)
+    together = fit_gmm(SWARMS, seed=0)
+    # env 3 inside a batch uses stream 3; alone it is stream 0 - compare the fitted quality
+    assert together.mean_log_likelihood[3] == pytest.approx(
+        alone.mean_log_likelihood[0].item(), abs=0.05
+    )
+
+
+def test_warm_start_converges_fast_to_the_same_fit():
+    cold = fit_gmm(SWARMS, seed=0)
+    warm = fit_gmm(SWARMS, init=cold)
+    assert warm.n_iter <= 3
+    torch.testing.assert_close(
+        warm.mean_log_likelihood, cold.mean_log_likelihood, atol=0.02, rtol=0
+    )
+
+
+def test_kmeans_warm_start():
+    cold = kmeans(SWARMS, 3, seed=0)
+    warm = kmeans(SWARMS, 3, init=cold.centroids)
+    assert warm.n_iter <= 3
+    # the cold run stopped at the tolerance; continuing can only lower the inertia a little
+    assert (warm.inertia <= cold.inertia + 1e-5).all()
+    torch.testing.assert_close(warm.inertia, cold.inertia, rtol=0.02, atol=1e-4)
+
+
+@pytest.mark.parametrize(
+    ("call", "message"),
+    [
+        (lambda: fit_gmm(torch.zeros(2, 5, 3)), r"points must be \(B, N, 2\)"),
+        (lambda: fit_gmm(torch.zeros(2, 5, 2), torch.ones(2, 4, dtype=torch.bool)), "mask must"),
+        (lambda: fit_gmm(torch.zeros(2, 5, 2), n_components=0), "n_components must be >= 1"),
+        (lambda: kmeans(torch.zeros(2, 5, 2), 0), "k must be >= 1"),
+        (lambda: kmeans(torch.zeros(5, 2), 2), r"points must be \(B, N, D\)"),
+        (lambda: kmeans(torch.zeros(2, 5, 2), 2, init=torch.zeros(2, 3, 2)), "init must have"),
+    ],
+)
+def test_bad_input_is_rejected_clearly(call, message):
+    with pytest.raises(ValueError, match=message):
+        call()
