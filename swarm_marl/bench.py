@@ -1,15 +1,19 @@
-"""Engine throughput benchmark: env-steps/s of the per-unit-control step, and its phases."""
+"""Benchmarks printed by `swarm-marl bench`: the engine step and the swarm statistics."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
+
+import numpy as np
+import torch
 
 from swarm_marl.baselines import pursuit_controls
 from swarm_marl.config import parse_override
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
 
 
 @dataclass
@@ -118,3 +122,87 @@ def _steps_for(num_envs: int, steps: int | Mapping[int, int] | None) -> int:
 
 def _pairs(overrides: Iterable[str]) -> list[tuple[str, Any]]:
     return [(".".join(path), value) for path, value in map(parse_override, overrides)]
+
+
+def random_blob_swarms(count: int, points: int = 100, seed: int = 0) -> torch.Tensor:
+    """(count, points, 2) float64 swarms, each drawn from 1-3 random anisotropic blobs."""
+    gen = np.random.default_rng(seed)
+    swarms = []
+    for _ in range(count):
+        blobs = gen.integers(1, 4)
+        sizes = gen.multinomial(points, np.ones(blobs) / blobs)
+        parts = [
+            gen.normal(size=(n, 2)) @ gen.normal(0, 0.15, (2, 2)) + gen.uniform(-1, 1, 2)
+            for n in sizes
+        ]
+        swarms.append(np.concatenate(parts))
+    return torch.tensor(np.stack(swarms))
+
+
+@dataclass
+class StatsBenchRow:
+    """One statistic at one batch size: seconds per batch for torch and scikit-learn."""
+
+    name: str
+    num_envs: int
+    torch_seconds: float
+    sklearn_seconds: float  # the per-environment loop, extrapolated from `sklearn_measured`
+    sklearn_measured: int
+
+    @property
+    def speedup(self) -> float:
+        return self.sklearn_seconds / self.torch_seconds
+
+
+def _best_time(call: Callable[[], Any], repeats: int) -> float:
+    """Fastest of `repeats` timed calls after one warm-up (least disturbed by the machine)."""
+    call()
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        call()
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def benchmark_stats(
+    sizes: Sequence[int] = (1, 1024), points: int = 100, sklearn_envs: int = 64
+) -> list[StatsBenchRow]:
+    """`fit_gmm` (3 components) and `kmeans` (k = 3) against scikit-learn on the same swarms.
+
+    B = 1 is averaged over 32 different swarms fitted one at a time. For larger B the
+    scikit-learn loop is timed on the first `sklearn_envs` swarms and scaled to B (it is
+    a plain loop, so its cost is linear in B).
+    """
+    rows = []
+    for num_envs in sizes:
+        if num_envs == 1:  # one swarm at a time, averaged over many different swarms
+            swarms = random_blob_swarms(32, points, seed=1).float()
+            singles = [swarms[i : i + 1] for i in range(len(swarms))]
+            cases = {
+                "fit_gmm": (
+                    lambda: [fit_gmm(x) for x in singles],
+                    lambda: [fit_gmm_sklearn(x) for x in singles],
+                ),
+                "kmeans": (
+                    lambda: [kmeans(x, 3) for x in singles],
+                    lambda: [kmeans_sklearn(x, 3) for x in singles],
+                ),
+            }
+            for name, (ours, reference) in cases.items():
+                torch_seconds = _best_time(ours, 3) / len(singles)
+                sklearn_seconds = _best_time(reference, 3) / len(singles)
+                rows.append(StatsBenchRow(name, 1, torch_seconds, sklearn_seconds, 1))
+            continue
+        data = random_blob_swarms(num_envs, points, seed=num_envs).float()
+        measured = min(num_envs, sklearn_envs)
+        subset = data[:measured]
+        cases = {
+            "fit_gmm": (lambda d=data: fit_gmm(d), lambda s=subset: fit_gmm_sklearn(s)),
+            "kmeans": (lambda d=data: kmeans(d, 3), lambda s=subset: kmeans_sklearn(s, 3)),
+        }
+        for name, (ours, reference) in cases.items():
+            torch_seconds = _best_time(ours, 3)
+            sklearn_seconds = _best_time(reference, 1) * num_envs / measured
+            rows.append(StatsBenchRow(name, num_envs, torch_seconds, sklearn_seconds, measured))
+    return rows

@@ -13,7 +13,7 @@ from rich.table import Table
 
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.baselines import PER_UNIT_CONTROLLERS
-from swarm_marl.bench import benchmark_engine
+from swarm_marl.bench import benchmark_engine, benchmark_stats
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.paths import available_names
@@ -86,11 +86,7 @@ PHASES = {  # phase name -> column header
 }
 
 
-def _bench(args: argparse.Namespace) -> int:
-    console.print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads; "
-        "engine.step_controls only (controllers timed apart); share of step time per phase"
-    )
+def _bench_engine(args: argparse.Namespace) -> None:
     table = Table(title="engine decision step: per-unit controls, 10 substeps")
     for column in ("case", "B", "env-steps/s", "ms/step", "ctrl ms", *PHASES.values()):
         table.add_column(column, justify="left" if column == "case" else "right")
@@ -110,6 +106,44 @@ def _bench(args: argparse.Namespace) -> int:
                 *shares,
             )
     console.print(table)
+
+
+def _bench_stats(args: argparse.Namespace) -> None:
+    table = Table(title="swarm statistics on random 1-3 blob swarms of 100 units (best of runs)")
+    for column in ("statistic", "B", "torch ms", "sklearn ms", "speed-up", "fits/s torch"):
+        table.add_column(column, justify="left" if column == "statistic" else "right")
+    for row in benchmark_stats(args.stats_sizes):
+        note = (
+            ""
+            if row.sklearn_measured == row.num_envs
+            else f" (x{row.num_envs // row.sklearn_measured})"
+        )
+        table.add_row(
+            row.name,
+            str(row.num_envs),
+            f"{1e3 * row.torch_seconds:.2f}",
+            f"{1e3 * row.sklearn_seconds:.1f}{note}",
+            f"{row.speedup:.1f}x",
+            f"{row.num_envs / row.torch_seconds:,.0f}",
+        )
+    console.print(table)
+    console.print(
+        "sklearn column: GaussianMixture / KMeans(n_init=1) looped over the batch; for large B "
+        "the loop is timed on 64 swarms and scaled (xN)."
+    )
+
+
+BENCH_TARGETS = {"engine": _bench_engine, "stats": _bench_stats}
+
+
+def _bench(args: argparse.Namespace) -> int:
+    console.print(
+        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads; "
+        "engine rows time engine.step_controls only (controllers apart)"
+    )
+    targets = BENCH_TARGETS if args.target == "all" else {args.target: BENCH_TARGETS[args.target]}
+    for run in targets.values():
+        run(args)
     return 0
 
 
@@ -139,8 +173,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     play.set_defaults(func=_play)
 
-    bench = sub.add_parser("bench", help="benchmark the engine step")
+    bench = sub.add_parser("bench", help="benchmarks: engine step, swarm statistics")
+    bench.add_argument("target", nargs="?", default="all", choices=["all", *BENCH_TARGETS])
     bench.add_argument("--scenario", default="paper_s1")
+    bench.add_argument("--stats-sizes", type=int, nargs="+", default=[1, 1024])
     bench.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     bench.add_argument("--steps", type=int, default=None, help="measured steps per size")
     bench.add_argument(

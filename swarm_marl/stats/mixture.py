@@ -133,7 +133,9 @@ def fit_gmm(
     features = point_features(x)
 
     if init is None:
-        clusters = kmeans(x, usable.clamp_min(1), mask, tol=tol, rng=rng, seed=seed)
+        # Like scikit-learn, start from k-means; one Lloyd pass after k-means++ is enough
+        # for EM to take over (it gave the same median fit quality in our comparison).
+        clusters = kmeans(x, usable.clamp_min(1), mask, max_iter=1, tol=tol, rng=rng, seed=seed)
         one_hot = torch.nn.functional.one_hot(clusters.labels, n_components).to(dtype)
         weights, means, cov, mass = _m_step(features, one_hot * alive[..., None], reg_covar)
     else:

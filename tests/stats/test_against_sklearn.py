@@ -4,22 +4,12 @@ import numpy as np
 import pytest
 import torch
 
+from swarm_marl.bench import random_blob_swarms
 from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
 
 
 def random_swarms(count=120, points=100, seed=0):
-    """`count` swarms of `points` units, each drawn from 1-3 random anisotropic blobs."""
-    gen = np.random.default_rng(seed)
-    swarms = []
-    for _ in range(count):
-        blobs = gen.integers(1, 4)
-        sizes = gen.multinomial(points, np.ones(blobs) / blobs)
-        parts = [
-            gen.normal(size=(n, 2)) @ gen.normal(0, 0.15, (2, 2)) + gen.uniform(-1, 1, 2)
-            for n in sizes
-        ]
-        swarms.append(np.concatenate(parts))
-    return torch.tensor(np.stack(swarms))
+    return random_blob_swarms(count, points, seed)
 
 
 @pytest.fixture(scope="module")
