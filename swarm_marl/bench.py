@@ -165,6 +165,23 @@ def _best_time(call: Callable[[], Any], repeats: int) -> float:
     return best
 
 
+def _single_swarm_rows(points: int, swarms: int = 32) -> list[StatsBenchRow]:
+    """B = 1 rows: mean seconds per fit over `swarms` different swarms, one at a time."""
+    singles = list(random_blob_swarms(swarms, points, seed=1).float().split(1))
+    cases = {
+        "fit_gmm": (fit_gmm, fit_gmm_sklearn, {}),
+        "kmeans": (kmeans, kmeans_sklearn, {"k": 3}),
+    }
+    rows = []
+    for name, (ours, reference, kwargs) in cases.items():
+        torch_seconds = _best_time(lambda f=ours, kw=kwargs: [f(x, **kw) for x in singles], 3)
+        sklearn_seconds = _best_time(
+            lambda f=reference, kw=kwargs: [f(x, **kw) for x in singles], 3
+        )
+        rows.append(StatsBenchRow(name, 1, torch_seconds / swarms, sklearn_seconds / swarms, 1))
+    return rows
+
+
 def benchmark_stats(
     sizes: Sequence[int] = (1, 1024), points: int = 100, sklearn_envs: int = 64
 ) -> list[StatsBenchRow]:
@@ -177,22 +194,7 @@ def benchmark_stats(
     rows = []
     for num_envs in sizes:
         if num_envs == 1:  # one swarm at a time, averaged over many different swarms
-            swarms = random_blob_swarms(32, points, seed=1).float()
-            singles = [swarms[i : i + 1] for i in range(len(swarms))]
-            cases = {
-                "fit_gmm": (
-                    lambda: [fit_gmm(x) for x in singles],
-                    lambda: [fit_gmm_sklearn(x) for x in singles],
-                ),
-                "kmeans": (
-                    lambda: [kmeans(x, 3) for x in singles],
-                    lambda: [kmeans_sklearn(x, 3) for x in singles],
-                ),
-            }
-            for name, (ours, reference) in cases.items():
-                torch_seconds = _best_time(ours, 3) / len(singles)
-                sklearn_seconds = _best_time(reference, 3) / len(singles)
-                rows.append(StatsBenchRow(name, 1, torch_seconds, sklearn_seconds, 1))
+            rows += _single_swarm_rows(points)
             continue
         data = random_blob_swarms(num_envs, points, seed=num_envs).float()
         measured = min(num_envs, sklearn_envs)
