@@ -1,0 +1,1 @@
+"""Environment views over the one batched engine: PettingZoo, Gymnasium, TorchRL."""

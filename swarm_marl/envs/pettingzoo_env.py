@@ -1,0 +1,295 @@
+"""Swarm Engagement
+
+| Import             | `from swarm_marl import swarm_engagement_v0`                    |
+|--------------------|-----------------------------------------------------------------|
+| Actions            | Continuous                                                      |
+| Parallel API       | Yes                                                             |
+| Manual control     | No                                                              |
+| Agents             | `agents= ['commander_0']` (+ `'adversary_0'` with `adversary="external"`) |
+| Agents             | 1 or 2                                                          |
+| Action shape       | (21,)                                                           |
+| Action values      | [-1, 1]                                                         |
+| Observation shape  | (45,) (36 with `observation.layout=paper`)                      |
+| Observation values | bounded; see `swarm_marl.observation.observation_bounds`        |
+| State shape        | ((Nc + Na) · 7,)                                                |
+| State values       | [-1.1, 1.1]                                                     |
+
+A commander controls a swarm of unicycle drones (100 in `paper_s1`) defending an asset
+against an attacking swarm (Demir & Ure, arXiv 2210.08319). Each decision step (1 s, 10
+substeps of 0.1 s) it splits its swarm into 1-5 groups with k-means and gives each group
+a normal distribution over the control `[u_v, u_ω]`; every unit samples its own control.
+The attackers are driven by a scripted strategy (`direct`, `spread`, `waves`,
+`clustered`, `evasive`, `zigzag`, or your own) or by a second agent.
+
+### Observations
+
+Per agent, own swarm first: for each swarm, for each of 3 Gaussian-mixture components,
+`[μx, μy, σxx, σxy, σyx, σyy]` of the unit positions (positions divided by the map
+size, covariances by its square; 36 numbers, the paper's layout), then the 3 mixture
+weights of each swarm, own and other alive fractions, and the fraction of time left
+(9 numbers). Always finite and inside the declared Box, also for swarms with one unit,
+coincident units or none left.
+
+### Actions
+
+`a[0]` picks the group count (five equal bins of [-1, 1] → 1..5); slot g is
+`a[1+4g : 5+4g] = [μ_v, μ_ω, σ²_v, σ²_ω]`, means scaled to the control bounds and
+variances to [0, std_max²]. Groups take slots west to east (by centroid x); unused slots
+are ignored. Finite values outside [-1, 1] are clipped; NaN/inf, wrong shapes, non-float
+dtypes and unknown agents are errors that leave the environment usable.
+
+### Rewards
+
+Commander: per decision step, `+1` per attacker eliminated, `-1` per leak at the asset,
+`-0.05` time cost (Reward-1); `paper_s3` adds `+0.5` per elimination made with two or
+more controlled units in contact (Reward-2). An external adversary gets the negated
+reward by default (zero-sum) or its own weights (`adversary_reward`).
+
+### Episode end
+
+Termination: all attackers eliminated or leaked, or no controlled unit left.
+Truncation: `max_cycles` decision steps (40 in `paper_s1`).
+
+### Arguments
+
+``` python
+swarm_engagement_v0.parallel_env(scenario="paper_s1", adversary=None, max_cycles=None,
+                                 render_mode=None, overrides=None, **section__key)
+```
+
+`scenario`: a shipped name (`paper_easy`, `paper_s1`, `paper_s2`, `paper_s3`) or a YAML path.
+`adversary`: `None` (the scenario's strategy), `"scripted:<name>"` or `"external"`.
+`max_cycles`: decision steps before truncation (default: the scenario's).
+`render_mode`: `"rgb_array"` or `"human"`.
+`overrides`: dotted config overrides, e.g. `{"engagement.kill_probability": 0.5}`; the same
+can be passed as keywords with `__` for the dot (`engagement__kill_probability=0.5`).
+
+### Infos
+
+Numeric, same keys every step: `eliminated`, `leaked`, `lost` (episode totals),
+`commander_alive`, `adversary_alive`, `groups` (groups this agent formed), `step`.
+
+### Version History
+
+* v0: initial release.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from pettingzoo import ParallelEnv
+
+from swarm_marl.engine import SwarmEngagement
+from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
+from swarm_marl.observation import observation_bounds
+
+COMMANDER, ADVERSARY = "commander_0", "adversary_0"
+SIDE_OF = {COMMANDER: "commander", ADVERSARY: "adversary"}
+INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups", "step")
+STATE_FEATURES = 7  # per unit: x, y, cos θ, sin θ, v / v_max, ω / ω_max, alive
+
+
+def unit_state_vector(engine: SwarmEngagement, env: int = 0) -> np.ndarray:
+    """Global state: every unit of both swarms, normalised, dead units zeroed."""
+    cfg = engine.config
+    scale = torch.tensor([cfg.map.width, cfg.map.height])
+    rows = []
+    for state, alive in (
+        (engine.commander_state[env], engine.commander_alive[env]),
+        (engine.adversary_state[env], engine.adversary_alive[env]),
+    ):
+        state, alive = state.cpu(), alive.cpu()
+        features = torch.cat(
+            [
+                state[:, :2] / scale,
+                torch.cos(state[:, 2:3]),
+                torch.sin(state[:, 2:3]),
+                state[:, 3:4] / cfg.dynamics.v_max,
+                state[:, 4:5] / cfg.dynamics.omega_max,
+                torch.ones_like(state[:, :1]),
+            ],
+            dim=1,
+        )
+        rows.append(features * alive[:, None])
+    return torch.cat(rows).flatten().numpy().astype(np.float32)
+
+
+class SwarmEngagementEnv(ParallelEnv):
+    """PettingZoo ParallelEnv over one `SwarmEngagement` (B = 1). See the module docs."""
+
+    metadata = {
+        "name": "swarm_engagement_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 4,
+    }
+
+    def __init__(
+        self,
+        scenario: str = "paper_s1",
+        adversary: str | None = None,
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        **config_keys: Any,
+    ) -> None:
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be one of {self.metadata['render_modes']} or None, "
+                f"got {render_mode!r}"
+            )
+        self._init_kwargs = dict(
+            scenario=scenario,
+            adversary=adversary,
+            max_cycles=max_cycles,
+            render_mode=render_mode,
+            overrides=overrides,
+            **config_keys,
+        )
+        self.engine = SwarmEngagement(
+            scenario,
+            num_envs=1,
+            seed=0,
+            overrides=scenario_overrides(max_cycles, overrides, config_keys),
+            adversary_strategy=adversary_strategy(adversary),
+        )
+        self.render_mode = render_mode
+        self.max_cycles = self.engine.config.max_cycles
+        external = adversary == EXTERNAL
+        self.possible_agents = [COMMANDER, ADVERSARY] if external else [COMMANDER]
+        self.agents: list[str] = []
+        low, high = observation_bounds(self.engine.config)
+        size = self.engine.action_size
+        self._observation_spaces = {
+            agent: gymnasium.spaces.Box(low, high, dtype=np.float32)
+            for agent in self.possible_agents
+        }
+        self._action_spaces = {
+            agent: gymnasium.spaces.Box(-1.0, 1.0, (size,), dtype=np.float32)
+            for agent in self.possible_agents
+        }
+        units = self.engine.num_commander_units + self.engine.num_adversary_units
+        self.state_space = gymnasium.spaces.Box(-1.1, 1.1, (units * STATE_FEATURES,), np.float32)
+        self._renderer = None
+        self._needs_reset = True
+
+    # ------------------------------------------------------------------ spaces
+    def observation_space(self, agent: str) -> gymnasium.spaces.Box:
+        """The same Box object for an agent for the env's lifetime (seeding works)."""
+        return self._observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> gymnasium.spaces.Box:
+        return self._action_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self.possible_agents:
+            raise KeyError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    # ------------------------------------------------------------------ API
+    def reset(
+        self, seed: int | None = None, options: dict | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        self.engine.reset(seed=seed)
+        self.agents = self.possible_agents[:]
+        self._needs_reset = False
+        self.engine.last_decoded = {}
+        return self._observations(self.engine.observe()), self._infos()
+
+    def step(self, actions: Mapping[str, Any]):
+        if self._needs_reset:
+            raise RuntimeError(
+                "step() called before reset() or after the episode ended; call reset() first"
+            )
+        tensors = self._action_tensors(actions)
+        outcome = self.engine.step(tensors[COMMANDER], tensors.get(ADVERSARY))
+        terminated = bool(outcome.terminated[0])
+        truncated = bool(outcome.truncated[0])
+        rewards = {COMMANDER: float(outcome.reward[0])}
+        if ADVERSARY in self.agents:
+            rewards[ADVERSARY] = float(outcome.adversary_reward[0])
+        observations = self._observations(outcome.observations)
+        infos = self._infos()
+        terminations = {agent: terminated for agent in self.agents}
+        truncations = {agent: truncated for agent in self.agents}
+        if terminated or truncated:
+            self.agents = []
+            self._needs_reset = True
+        if self.render_mode == "human":
+            self.render()
+        return observations, rewards, terminations, truncations, infos
+
+    def _action_tensors(self, actions: Mapping[str, Any]) -> dict[str, torch.Tensor]:
+        if not isinstance(actions, Mapping):
+            raise TypeError(f"actions must be a dict agent -> array, got {type(actions).__name__}")
+        unknown = set(actions) - set(self.agents)
+        if unknown:
+            raise ValueError(
+                f"actions for unknown agents {sorted(unknown)}; agents are {self.agents}"
+            )
+        missing = set(self.agents) - set(actions)
+        if missing:
+            raise ValueError(f"missing actions for agents {sorted(missing)}")
+        tensors = {}
+        size = self.engine.action_size
+        for agent, action in actions.items():
+            array = np.asarray(action)
+            if array.dtype.kind not in "fiu":
+                raise TypeError(f"{agent}: action must be numeric, got dtype {array.dtype}")
+            if array.shape != (size,):
+                raise ValueError(f"{agent}: action must have shape ({size},), got {array.shape}")
+            tensors[agent] = torch.as_tensor(array, dtype=torch.float32)[None]
+        return tensors  # finiteness is checked by the engine, before any state changes
+
+    def _observations(self, observations: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
+        """Observations of the agents acting this step (float32 numpy)."""
+        return {agent: observations[SIDE_OF[agent]][0].cpu().numpy() for agent in self.agents}
+
+    def _infos(self) -> dict[str, dict[str, int]]:
+        engine = self.engine
+        totals = engine.episode_totals
+        shared = {
+            "eliminated": int(totals["eliminated"][0]),
+            "leaked": int(totals["leaked"][0]),
+            "lost": int(totals["lost"][0]),
+            "commander_alive": int(engine.commander_alive[0].sum()),
+            "adversary_alive": int(engine.adversary_alive[0].sum()),
+            "step": int(engine.step_count[0]),
+        }
+        infos = {}
+        for agent in self.agents:
+            decoded = engine.last_decoded.get(SIDE_OF[agent])
+            groups = int(decoded.group_count[0]) if decoded is not None else 0
+            infos[agent] = {**shared, "groups": groups}
+        return infos
+
+    def state(self) -> np.ndarray:
+        return unit_state_vector(self.engine)
+
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without render_mode; pass render_mode=...")
+            return None
+        from swarm_marl.envs.render import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer()
+        if self.render_mode == "rgb_array":
+            return self._renderer.rgb_array(self.engine)
+        self._renderer.show(self.engine, fps=self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # matplotlib figures do not pickle; redrawn on demand
+        return state

@@ -1,0 +1,37 @@
+"""Swarm engagement, version 0: PettingZoo entry points (docs below).
+
+`parallel_env(**kwargs)` is the native ParallelEnv; `raw_env(**kwargs)` its AEC form;
+`env(**kwargs)` the AEC form with PettingZoo's usual wrappers (clip out-of-bounds
+actions, order enforcing). Changing the dynamics bumps the version.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from pettingzoo.utils import parallel_to_aec, wrappers
+
+from swarm_marl.envs import pettingzoo_env as _page
+from swarm_marl.envs.pettingzoo_env import SwarmEngagementEnv
+
+__doc__ = f"{__doc__}\n{_page.__doc__}"
+
+
+def parallel_env(**kwargs: Any) -> SwarmEngagementEnv:
+    """The native parallel environment."""
+    return SwarmEngagementEnv(**kwargs)
+
+
+def raw_env(**kwargs: Any):
+    """The AEC form of `parallel_env`, without wrappers."""
+    return parallel_to_aec(parallel_env(**kwargs))
+
+
+def env(**kwargs: Any):
+    """The AEC form with PettingZoo's usual wrappers."""
+    aec = raw_env(**kwargs)
+    aec = wrappers.ClipOutOfBoundsWrapper(aec)
+    return wrappers.OrderEnforcingWrapper(aec)
+
+
+__all__ = ["env", "parallel_env", "raw_env"]
