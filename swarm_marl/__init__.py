@@ -1,16 +1,41 @@
-"""swarm_marl: swarm-to-swarm engagement RL (Demir & Ure), one batched torch engine."""
+"""swarm_marl: swarm-to-swarm engagement RL (Demir & Ure), one batched torch engine.
+
+Views: `parallel_env` / `env` / `raw_env` (PettingZoo, also as `swarm_engagement_v0`),
+`make_torchrl_env` (native batched TorchRL), and the Gymnasium id
+`swarm_marl/Commander-v0` (registered on import).
+"""
+
+from typing import Any
 
 from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario
 from swarm_marl.engine import COUNTER_KEYS, StepOutcome, SwarmEngagement
+from swarm_marl.envs.gymnasium_env import CommanderEnv
+from swarm_marl.envs.gymnasium_env import register as _register_gymnasium
+from swarm_marl.swarm_engagement_v0 import env, parallel_env, raw_env
 
 __version__ = "0.1.0"
 
+_register_gymnasium()
+
+
+def make_torchrl_env(*args: Any, **kwargs: Any):
+    """Native batched TorchRL env; see `swarm_marl.envs.torchrl_env.make_torchrl_env`."""
+    from swarm_marl.envs.torchrl_env import make_torchrl_env as make  # torchrl imports slowly
+
+    return make(*args, **kwargs)
+
+
 __all__ = [
     "COUNTER_KEYS",
+    "CommanderEnv",
     "ConfigError",
     "ScenarioConfig",
     "StepOutcome",
     "SwarmEngagement",
     "__version__",
+    "env",
     "load_scenario",
+    "make_torchrl_env",
+    "parallel_env",
+    "raw_env",
 ]

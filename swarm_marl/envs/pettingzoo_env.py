@@ -77,7 +77,7 @@ Numeric, same keys every step: `eliminated`, `leaked`, `lost` (episode totals),
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -122,7 +122,7 @@ def unit_state_vector(engine: SwarmEngagement, env: int = 0) -> np.ndarray:
 class SwarmEngagementEnv(ParallelEnv):
     """PettingZoo ParallelEnv over one `SwarmEngagement` (B = 1). See the module docs."""
 
-    metadata = {
+    metadata: ClassVar[dict[str, Any]] = {
         "name": "swarm_engagement_v0",
         "render_modes": ["human", "rgb_array"],
         "is_parallelizable": True,

@@ -1,0 +1,120 @@
+"""Gymnasium single-agent view: the commander against a scripted adversary.
+
+Registered on `import swarm_marl` as `swarm_marl/Commander-v0` (any scenario through
+the `scenario` keyword), e.g. `gymnasium.make("swarm_marl/Commander-v0", scenario="paper_s1")`.
+Observation, action, reward and episode end are the PettingZoo `commander_0` agent's
+(see `swarm_marl.envs.pettingzoo_env`). Works with Stable-Baselines3.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+import torch
+
+from swarm_marl.config import ConfigError
+from swarm_marl.engine import SwarmEngagement
+from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
+from swarm_marl.observation import observation_bounds
+
+ENV_ID = "swarm_marl/Commander-v0"
+
+
+class CommanderEnv(gymnasium.Env):
+    """One engagement (B = 1); the commander acts, the attackers follow their script."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
+
+    def __init__(
+        self,
+        scenario: str = "paper_s1",
+        adversary: str | None = None,
+        max_cycles: int | None = None,
+        render_mode: str | None = None,
+        overrides: Mapping[str, Any] | None = None,
+        **config_keys: Any,
+    ) -> None:
+        if adversary == EXTERNAL:
+            raise ConfigError("adversary: the single-agent view needs a scripted adversary")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
+        self.engine = SwarmEngagement(
+            scenario,
+            num_envs=1,
+            seed=0,
+            overrides=scenario_overrides(max_cycles, overrides, config_keys),
+            adversary_strategy=adversary_strategy(adversary),
+        )
+        low, high = observation_bounds(self.engine.config)
+        self.observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
+        self.action_space = gymnasium.spaces.Box(
+            -1.0, 1.0, (self.engine.action_size,), dtype=np.float32
+        )
+        self.render_mode = render_mode
+        self._renderer = None
+        self._needs_reset = True
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.engine.reset(seed=seed)
+        self.engine.last_decoded = {}
+        self._needs_reset = False
+        return self.engine.observe()["commander"][0].numpy(), self._info()
+
+    def step(self, action):
+        if self._needs_reset:
+            raise RuntimeError("step() called before reset() or after the episode ended")
+        array = np.asarray(action)
+        if array.dtype.kind not in "fiu":
+            raise TypeError(f"commander: action must be numeric, got dtype {array.dtype}")
+        if array.shape != self.action_space.shape:
+            raise ValueError(
+                f"commander: action must have shape {self.action_space.shape}, got {array.shape}"
+            )
+        outcome = self.engine.step(torch.as_tensor(array, dtype=torch.float32)[None])
+        terminated, truncated = bool(outcome.terminated[0]), bool(outcome.truncated[0])
+        self._needs_reset = terminated or truncated
+        if self.render_mode == "human":
+            self.render()
+        observation = outcome.observations["commander"][0].numpy()
+        return observation, float(outcome.reward[0]), terminated, truncated, self._info()
+
+    def _info(self) -> dict[str, int]:
+        engine = self.engine
+        decoded = engine.last_decoded.get("commander")
+        return {
+            "eliminated": int(engine.episode_totals["eliminated"][0]),
+            "leaked": int(engine.episode_totals["leaked"][0]),
+            "lost": int(engine.episode_totals["lost"][0]),
+            "commander_alive": int(engine.commander_alive[0].sum()),
+            "adversary_alive": int(engine.adversary_alive[0].sum()),
+            "groups": int(decoded.group_count[0]) if decoded is not None else 0,
+            "step": int(engine.step_count[0]),
+        }
+
+    def render(self):
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without render_mode")
+            return None
+        from swarm_marl.envs.render import FrameRenderer
+
+        if self._renderer is None:
+            self._renderer = FrameRenderer()
+        if self.render_mode == "rgb_array":
+            return self._renderer.rgb_array(self.engine)
+        self._renderer.show(self.engine, fps=self.metadata["render_fps"])
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def register() -> None:
+    """Register `swarm_marl/Commander-v0` with Gymnasium (idempotent)."""
+    if ENV_ID not in gymnasium.registry:
+        gymnasium.register(id=ENV_ID, entry_point="swarm_marl.envs.gymnasium_env:CommanderEnv")

@@ -1,0 +1,206 @@
+"""Native batched TorchRL environment: B engagements in one `EnvBase`, no per-env loop.
+
+Keys (TorchRL multi-agent convention: one group per side, agent dimension of size 1):
+
+* `("commander", "observation")` (B, 1, D) and `("adversary", "observation")` (B, 1, D);
+* `("commander", "action")` (B, 1, 21), plus `("adversary", "action")` when the
+  adversary is external (otherwise its scripted strategy runs inside the env);
+* `("commander", "reward")`, `("adversary", "reward")` (B, 1, 1) float32;
+* `done`, `terminated`, `truncated` (B, 1) bool, also per group;
+* `("info", name)` (B,) int64 episode figures: eliminated, leaked, lost, alive counts, groups.
+
+Partial resets go through `_reset` (B, 1); `set_seed(s)` seeds environment i from
+(s, i) like every other view.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from swarm_marl.engine import SIDES, SwarmEngagement
+from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
+from swarm_marl.observation import observation_bounds
+
+INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups")
+
+
+class SwarmTorchRLEnv(EnvBase):
+    """B engagements stepped together by one `SwarmEngagement`; see the module docs."""
+
+    batch_locked = True
+
+    def __init__(
+        self,
+        scenario: str = "paper_s1",
+        num_envs: int = 1,
+        device: torch.device | str = "cpu",
+        adversary: str | None = None,
+        max_cycles: int | None = None,
+        seed: int | None = 0,
+        overrides: Mapping[str, Any] | None = None,
+        **config_keys: Any,
+    ) -> None:
+        super().__init__(device=device, batch_size=torch.Size([num_envs]))
+        self.engine = SwarmEngagement(
+            scenario,
+            num_envs=num_envs,
+            device=device,
+            seed=seed,
+            overrides=scenario_overrides(max_cycles, overrides, config_keys),
+            adversary_strategy=adversary_strategy(adversary),
+        )
+        self.external_adversary = adversary == EXTERNAL
+        self.acting_sides = SIDES if self.external_adversary else ("commander",)
+        self._make_specs()
+
+    def _make_specs(self) -> None:
+        b = self.batch_size[0]
+        low, high = (
+            torch.as_tensor(x, device=self.device) for x in observation_bounds(self.engine.config)
+        )
+        size = self.engine.action_size
+        group = (b, 1)
+
+        def per_side(make) -> Composite:
+            return Composite(
+                {side: Composite(make(side), shape=group, device=self.device) for side in SIDES},
+                shape=(b,),
+                device=self.device,
+            )
+
+        observation = per_side(
+            lambda side: {
+                "observation": Bounded(
+                    low.expand(*group, -1),
+                    high.expand(*group, -1),
+                    shape=(*group, len(low)),
+                    dtype=torch.float32,
+                    device=self.device,
+                )
+            }
+        )
+        observation["info"] = Composite(
+            {
+                key: Unbounded(shape=(b,), dtype=torch.int64, device=self.device)
+                for key in INFO_KEYS
+            },
+            shape=(b,),
+            device=self.device,
+        )
+        self.observation_spec = observation
+        self.action_spec = Composite(
+            {
+                side: Composite(
+                    {
+                        "action": Bounded(
+                            -1.0, 1.0, shape=(*group, size), dtype=torch.float32, device=self.device
+                        )
+                    },
+                    shape=group,
+                    device=self.device,
+                )
+                for side in self.acting_sides
+            },
+            shape=(b,),
+            device=self.device,
+        )
+        self.reward_spec = per_side(
+            lambda side: {
+                "reward": Unbounded(shape=(*group, 1), dtype=torch.float32, device=self.device)
+            }
+        )
+        flags = {
+            name: Categorical(2, shape=(b, 1), dtype=torch.bool, device=self.device)
+            for name in ("done", "terminated", "truncated")
+        }
+        group_flags = {
+            side: Composite(
+                {
+                    name: Categorical(2, shape=(*group, 1), dtype=torch.bool, device=self.device)
+                    for name in ("done", "terminated", "truncated")
+                },
+                shape=group,
+                device=self.device,
+            )
+            for side in SIDES
+        }
+        self.done_spec = Composite({**flags, **group_flags}, shape=(b,), device=self.device)
+
+    # ------------------------------------------------------------------ EnvBase hooks
+    def _set_seed(self, seed: int | None) -> None:
+        if seed is not None:
+            self.engine.reset(seed=seed)
+
+    def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        if tensordict is not None and "_reset" in tensordict:
+            mask = tensordict.get("_reset").reshape(self.batch_size[0], -1).any(-1)
+            self.engine.reset(env_ids=mask)
+        else:
+            self.engine.reset()
+        self.engine.last_decoded = {}
+        observations = self.engine.observe()
+        done = torch.zeros(self.batch_size[0], 1, dtype=torch.bool, device=self.device)
+        return self._output(observations, done, done)
+
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        commander = tensordict.get(("commander", "action"))[:, 0]
+        adversary = (
+            tensordict.get(("adversary", "action"))[:, 0] if self.external_adversary else None
+        )
+        outcome = self.engine.step(commander, adversary)
+        result = self._output(
+            outcome.observations, outcome.terminated[:, None], outcome.truncated[:, None]
+        )
+        result.set(("commander", "reward"), outcome.reward[:, None, None])
+        result.set(("adversary", "reward"), outcome.adversary_reward[:, None, None])
+        return result
+
+    def _output(
+        self,
+        observations: dict[str, torch.Tensor],
+        terminated: torch.Tensor,
+        truncated: torch.Tensor,
+    ) -> TensorDictBase:
+        b = self.batch_size[0]
+        done = terminated | truncated
+        out = TensorDict({}, batch_size=self.batch_size, device=self.device)
+        flags = {"done": done, "terminated": terminated, "truncated": truncated}
+        for side in SIDES:
+            group = {"observation": observations[side][:, None]}
+            group.update({name: flag[:, None] for name, flag in flags.items()})
+            out.set(side, TensorDict(group, batch_size=(b, 1), device=self.device))
+        for name, flag in flags.items():
+            out.set(name, flag)
+        engine = self.engine
+        decoded = engine.last_decoded.get("commander")
+        groups = decoded.group_count if decoded is not None else torch.zeros(b, dtype=torch.int64)
+        info = {
+            "eliminated": engine.episode_totals["eliminated"],
+            "leaked": engine.episode_totals["leaked"],
+            "lost": engine.episode_totals["lost"],
+            "commander_alive": engine.commander_alive.sum(1),
+            "adversary_alive": engine.adversary_alive.sum(1),
+            "groups": groups.to(device=self.device),
+        }
+        for key, value in info.items():
+            out.set(("info", key), value.clone())
+        return out
+
+
+def make_torchrl_env(
+    scenario: str = "paper_s1",
+    num_envs: int = 1,
+    device: torch.device | str = "cpu",
+    adversary: str | None = None,
+    **kwargs: Any,
+) -> SwarmTorchRLEnv:
+    """A native batched TorchRL env over `num_envs` engagements (see the module docs)."""
+    return SwarmTorchRLEnv(
+        scenario, num_envs=num_envs, device=device, adversary=adversary, **kwargs
+    )
