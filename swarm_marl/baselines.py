@@ -63,8 +63,9 @@ class HeuristicCommander:
     Groups (predicted with the decoder's k-means, west to east) are matched greedily to
     the nearest attacker components; each charges at v_max toward where its component
     will be, and adds heading noise while it is narrower than the component. With five
-    or fewer attackers left, each attacker is a target of its own. Uses the engine's state (privileged information a learned commander does not
-    see): the attacker mixture of the latest observation, and unit velocities.
+    or fewer attackers left, each attacker is a target of its own. Uses the engine's
+    state (privileged information a learned commander does not see): the attacker
+    mixture of the latest observation, and unit velocities.
     """
 
     def __init__(
@@ -132,7 +133,7 @@ class HeuristicCommander:
 
     def _assign(self, group_position, target_mean, valid, count, groups_max) -> torch.Tensor:
         """Greedy nearest-target assignment, slot by slot; returns (B, G, 2) targets."""
-        num_envs, num_targets = valid.shape
+        num_envs = valid.shape[0]
         taken = ~valid.clone()
         chosen = torch.zeros(num_envs, groups_max, dtype=torch.int64, device=valid.device)
         for g in range(groups_max):
