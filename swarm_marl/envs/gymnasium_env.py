@@ -74,6 +74,8 @@ class CommanderEnv(gymnasium.Env):
             raise ValueError(
                 f"commander: action must have shape {self.action_space.shape}, got {array.shape}"
             )
+        if not np.isfinite(array).all():
+            raise ValueError("commander: action contains NaN or inf")
         outcome = self.engine.step(torch.as_tensor(array, dtype=torch.float32)[None])
         terminated, truncated = bool(outcome.terminated[0]), bool(outcome.truncated[0])
         self._needs_reset = terminated or truncated

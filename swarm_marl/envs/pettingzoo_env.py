@@ -243,8 +243,10 @@ class SwarmEngagementEnv(ParallelEnv):
                 raise TypeError(f"{agent}: action must be numeric, got dtype {array.dtype}")
             if array.shape != (size,):
                 raise ValueError(f"{agent}: action must have shape ({size},), got {array.shape}")
+            if not np.isfinite(array).all():
+                raise ValueError(f"{agent}: action contains NaN or inf")
             tensors[agent] = torch.as_tensor(array, dtype=torch.float32)[None]
-        return tensors  # finiteness is checked by the engine, before any state changes
+        return tensors
 
     def _observations(self, observations: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
         """Observations of the agents acting this step (float32 numpy)."""

@@ -55,6 +55,7 @@ class SwarmTorchRLEnv(EnvBase):
             overrides=scenario_overrides(max_cycles, overrides, config_keys),
             adversary_strategy=adversary_strategy(adversary),
         )
+        self._seeded = True  # the engine was just reset from `seed`
         self.external_adversary = adversary == EXTERNAL
         self.acting_sides = SIDES if self.external_adversary else ("commander",)
         self._make_specs()
@@ -134,15 +135,17 @@ class SwarmTorchRLEnv(EnvBase):
 
     # ------------------------------------------------------------------ EnvBase hooks
     def _set_seed(self, seed: int | None) -> None:
-        if seed is not None:
-            self.engine.reset(seed=seed)
+        """Seed every environment from (seed, i) at the next reset (as `reset(seed=...)`)."""
+        self.engine.reset(seed=seed)
+        self._seeded = True
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         if tensordict is not None and "_reset" in tensordict:
             mask = tensordict.get("_reset").reshape(self.batch_size[0], -1).any(-1)
             self.engine.reset(env_ids=mask)
-        else:
+        elif not self._seeded:
             self.engine.reset()
+        self._seeded = False  # a freshly seeded batch is reset already; use it as it is
         self.engine.last_decoded = {}
         observations = self.engine.observe()
         done = torch.zeros(self.batch_size[0], 1, dtype=torch.bool, device=self.device)
