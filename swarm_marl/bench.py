@@ -208,3 +208,76 @@ def benchmark_stats(
             sklearn_seconds = _best_time(reference, 1) * num_envs / measured
             rows.append(StatsBenchRow(name, num_envs, torch_seconds, sklearn_seconds, measured))
     return rows
+
+
+def _rss_mib() -> float:
+    """Resident memory of this process in MiB (Linux /proc; 0 where unavailable)."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
+
+
+@dataclass
+class EnvBenchRow:
+    name: str
+    num_envs: int
+    steps: int
+    seconds: float
+    memory_mib: float = 0.0
+
+    @property
+    def env_steps_per_second(self) -> float:
+        return self.steps * self.num_envs / self.seconds
+
+
+def benchmark_pettingzoo(scenario: str = "paper_s1", steps: int = 60) -> list[EnvBenchRow]:
+    """The PettingZoo step (random actions) with the torch and the scikit-learn backend."""
+    from swarm_marl.swarm_engagement_v0 import parallel_env
+
+    rows = []
+    for backend in ("torch", "sklearn"):
+        env = parallel_env(scenario=scenario, overrides={"stats_backend": backend})
+        gen = np.random.default_rng(0)
+        env.reset(seed=0)
+        seconds = 0.0
+        for _ in range(steps):
+            if not env.agents:
+                env.reset()
+            actions = {a: gen.uniform(-1, 1, 21).astype(np.float32) for a in env.agents}
+            start = time.perf_counter()
+            env.step(actions)
+            seconds += time.perf_counter() - start
+        rows.append(EnvBenchRow(f"pettingzoo {backend}", 1, steps, seconds))
+    return rows
+
+
+def benchmark_torchrl(
+    scenario: str = "paper_s1", sizes: Sequence[int] = (1, 64, 256, 1024, 4096), steps: int = 0
+) -> list[EnvBenchRow]:
+    """Native TorchRL env: env-steps/s of `step_and_maybe_reset` under random actions."""
+    from swarm_marl.envs.torchrl_env import make_torchrl_env
+
+    rows = []
+    for num_envs in sizes:
+        count = steps or (100 if num_envs <= 64 else 30 if num_envs <= 1024 else 10)
+        before = _rss_mib()
+        env = make_torchrl_env(scenario, num_envs=num_envs)
+        td = env.reset()
+        gen = torch.Generator().manual_seed(0)
+        seconds = 0.0
+        for index in range(count + 2):  # two warm-up steps
+            td["commander", "action"] = torch.rand(num_envs, 1, 21, generator=gen) * 2 - 1
+            start = time.perf_counter()
+            _, td = env.step_and_maybe_reset(td)
+            if index >= 2:
+                seconds += time.perf_counter() - start
+        rows.append(
+            EnvBenchRow("torchrl native", num_envs, count, seconds, max(_rss_mib() - before, 0.0))
+        )
+        del env, td
+    return rows

@@ -12,8 +12,13 @@ from rich.console import Console
 from rich.table import Table
 
 from swarm_marl.adversaries import available_strategies
-from swarm_marl.baselines import PER_UNIT_CONTROLLERS
-from swarm_marl.bench import benchmark_engine, benchmark_stats
+from swarm_marl.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
+from swarm_marl.bench import (
+    benchmark_engine,
+    benchmark_pettingzoo,
+    benchmark_stats,
+    benchmark_torchrl,
+)
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.paths import available_names
@@ -21,9 +26,30 @@ from swarm_marl.paths import available_names
 console = Console(width=max(120, Console().width))
 
 
-def run_episodes(engine: SwarmEngagement, commander: str) -> dict[str, torch.Tensor]:
-    """Play one episode in every environment; per-environment (B,) episode figures."""
-    controller = PER_UNIT_CONTROLLERS[commander]
+def make_commander(name: str, seed: int):
+    """(engine) -> outcome: one decision step driven by the named commander."""
+    if name in COMMANDERS:
+        commander = COMMANDERS[name](seed=seed)
+        return lambda engine: engine.step(commander(engine))
+    controller = PER_UNIT_CONTROLLERS[name]
+    return lambda engine: engine.step_controls(controller(engine))
+
+
+def run_episodes(
+    engine: SwarmEngagement, commander: str, seed: int = 0, frames: list | None = None
+) -> dict[str, torch.Tensor]:
+    """Play one episode in every environment; per-environment (B,) episode figures.
+
+    With `frames`, a picture of environment 0 is appended after every step it plays.
+    """
+    step = make_commander(commander, seed)
+    renderer = None
+    if frames is not None:
+        from swarm_marl.envs.render import FrameRenderer
+
+        renderer = FrameRenderer()
+        engine.observe()
+        frames.append(renderer.rgb_array(engine))
     running = torch.ones(engine.num_envs, dtype=torch.bool)
     figures = {
         "decision steps": torch.zeros(engine.num_envs),
@@ -33,7 +59,9 @@ def run_episodes(engine: SwarmEngagement, commander: str) -> dict[str, torch.Ten
         "controlled lost": torch.zeros(engine.num_envs),
     }
     while running.any():
-        out = engine.step_controls(controller(engine))
+        out = step(engine)
+        if renderer is not None and running[0]:
+            frames.append(renderer.rgb_array(engine))
         figures["return"] += torch.where(running, out.reward, 0.0)
         ended = running & (out.terminated | out.truncated)
         totals = engine.episode_totals
@@ -58,8 +86,9 @@ def _play(args: argparse.Namespace) -> int:
         overrides=args.set,
         adversary_strategy=args.adversary,
     )
+    frames: list | None = [] if args.gif else None
     start = time.perf_counter()
-    figures = run_episodes(engine, args.commander)
+    figures = run_episodes(engine, args.commander, args.seed, frames)
     elapsed = time.perf_counter() - start
     attackers = engine.strategy.name if engine.strategy else "external"
     table = Table(title=f"{engine.config.name}: {args.commander} commander vs {attackers}")
@@ -74,6 +103,11 @@ def _play(args: argparse.Namespace) -> int:
         f"{engine.num_adversary_units} attackers, seed {args.seed}: every attacker "
         f"eliminated in {cleared:.0%} of episodes; wall time {elapsed:.2f} s"
     )
+    if args.gif:
+        from swarm_marl.envs.render import write_video
+
+        path = write_video(frames, args.gif)
+        console.print(f"episode 0 written to {path} ({len(frames)} frames)")
     return 0
 
 
@@ -133,7 +167,37 @@ def _bench_stats(args: argparse.Namespace) -> None:
     )
 
 
-BENCH_TARGETS = {"engine": _bench_engine, "stats": _bench_stats}
+def _bench_env(args: argparse.Namespace) -> None:
+    rows = benchmark_pettingzoo(args.scenario)
+    table = Table(title=f"PettingZoo step on {args.scenario} (B = 1, random actions)")
+    for column in ("stats backend", "ms/step", "steps/s"):
+        table.add_column(column, justify="left" if column == "stats backend" else "right")
+    for row in rows:
+        table.add_row(
+            row.name.split()[-1],
+            f"{1e3 * row.seconds / row.steps:.2f}",
+            f"{row.env_steps_per_second:,.0f}",
+        )
+    console.print(table)
+    ratio = rows[1].seconds / rows[0].seconds
+    console.print(f"torch backend is {ratio:.1f}x faster than the scikit-learn backend")
+    table = Table(
+        title=f"native TorchRL env on {args.scenario}: full decision step, random actions"
+    )
+    for column in ("B", "env-steps/s", "ms/step", "memory MiB"):
+        table.add_column(column, justify="right")
+    for row in benchmark_torchrl(args.scenario, args.env_sizes):
+        table.add_row(
+            str(row.num_envs),
+            f"{row.env_steps_per_second:,.0f}",
+            f"{1e3 * row.seconds / row.steps:.1f}",
+            f"{row.memory_mib:.0f}",
+        )
+    console.print(table)
+    console.print("memory: growth of the process's resident set while building and running.")
+
+
+BENCH_TARGETS = {"engine": _bench_engine, "stats": _bench_stats, "env": _bench_env}
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -150,7 +214,7 @@ def _bench(args: argparse.Namespace) -> int:
 def _list(args: argparse.Namespace) -> int:
     console.print("scenarios:  " + ", ".join(available_names("envs")))
     console.print("strategies: " + ", ".join(available_strategies()))
-    console.print("commanders: " + ", ".join(PER_UNIT_CONTROLLERS))
+    console.print("commanders: " + ", ".join([*COMMANDERS, *PER_UNIT_CONTROLLERS]))
     return 0
 
 
@@ -160,7 +224,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     play = sub.add_parser("play", help="play episodes with a reference commander, print a summary")
     play.add_argument("scenario", nargs="?", default="paper_s1", help="name or YAML path")
-    play.add_argument("--commander", choices=sorted(PER_UNIT_CONTROLLERS), default="pursuit")
+    play.add_argument(
+        "--commander",
+        choices=[*COMMANDERS, *PER_UNIT_CONTROLLERS],
+        default="heuristic",
+        help="heuristic / random: group actions; pursuit / idle: per-unit reference controls",
+    )
     play.add_argument("--adversary", default=None, help="strategy name (default: the scenario's)")
     play.add_argument("--episodes", type=int, default=1, help="episodes, run as one batch")
     play.add_argument("--seed", type=int, default=0)
@@ -171,12 +240,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="scenario override, e.g. engagement.kill_probability=0.5",
     )
+    play.add_argument("--gif", default=None, metavar="FILE", help="write episode 0 (.gif/.mp4)")
     play.set_defaults(func=_play)
 
     bench = sub.add_parser("bench", help="benchmarks: engine step, swarm statistics")
     bench.add_argument("target", nargs="?", default="all", choices=["all", *BENCH_TARGETS])
     bench.add_argument("--scenario", default="paper_s1")
     bench.add_argument("--stats-sizes", type=int, nargs="+", default=[1, 1024])
+    bench.add_argument("--env-sizes", type=int, nargs="+", default=[1, 64, 256, 1024, 4096])
     bench.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     bench.add_argument("--steps", type=int, default=None, help="measured steps per size")
     bench.add_argument(

@@ -111,6 +111,7 @@ class SwarmObserver:
         previous = self._previous[side]
         warm = self._warm if previous is not None else torch.zeros_like(self._warm)
         if bool(warm.all()) and self.backend.name == "torch":
+            options["max_iter"] = cfg.warm_max_iter
             fit = self.backend.fit_gmm(points, alive, cfg.n_components, init=previous, **options)
         elif bool(warm.any()) and self.backend.name == "torch":
             fit = self._fit_mixed(points, alive, previous, warm, options)
@@ -134,7 +135,8 @@ class SwarmObserver:
             previous.n_iter,
             previous.converged[warm_ids],
         )
-        hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **options)
+        hot_options = {**options, "max_iter": self.config.observation.warm_max_iter}
+        hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **hot_options)
         cold_rng = _SubsetRandom(self.rng, cold_ids)
         cold = self.backend.fit_gmm(points[cold_ids], alive[cold_ids], n, rng=cold_rng, **options)
         fields = {}

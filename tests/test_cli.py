@@ -41,3 +41,19 @@ def test_list(capsys):
 def test_unknown_subcommand_exits():
     with pytest.raises(SystemExit):
         main(["fly"])
+
+
+def test_play_high_level_commanders_and_gif(tmp_path, capsys):
+    gif = tmp_path / "episode.gif"
+    code = main(
+        ["play", "paper_s1", "--commander", "random", "--set", "max_cycles=3", "--gif", str(gif)]
+    )
+    assert code == 0 and gif.is_file()
+    assert "4 frames" in capsys.readouterr().out  # the start plus three steps
+
+
+def test_bench_env_and_stats_small(capsys):
+    assert main(["bench", "env", "--env-sizes", "2", "--scenario", "paper_easy"]) == 0
+    assert main(["bench", "stats", "--stats-sizes", "4"]) == 0
+    out = capsys.readouterr().out
+    assert "faster than the scikit-learn backend" in out and "fit_gmm" in out

@@ -168,6 +168,10 @@ class ObservationConfig(Section):
     n_components: Annotated[int, Field(ge=1, le=8)] = 3
     tol: PositiveFloat = 0.01
     max_iter: Annotated[int, Field(ge=1, le=1000)] = 100
+    """EM iterations for a cold start (after a reset)."""
+    warm_max_iter: Annotated[int, Field(ge=1, le=1000)] = 8
+    """EM iterations per step when warm-started: EM resumes next step, so a cap spreads
+    convergence over steps instead of waiting for the slowest environment."""
     min_std: PositiveFloat = 10.0
     """Covariance floor as a standard deviation in metres (regularises coincident units)."""
 
@@ -181,7 +185,8 @@ class ActionConfig(Section):
     std_max: Annotated[list[PositiveFloat], Field(min_length=2, max_length=2)] = [50.0, 0.4]
     """Largest control standard deviation [u_v (m/s²), u_ω (rad/s²)]; variance = std²."""
     tol: PositiveFloat = 0.01
-    max_iter: Annotated[int, Field(ge=1, le=1000)] = 100
+    max_iter: Annotated[int, Field(ge=1, le=1000)] = 30
+    """Lloyd iterations per decision step (after seeded k-means++)."""
 
     @property
     def action_size(self) -> int:

@@ -70,11 +70,18 @@ def _log_density_coefficients(
 def _e_step(
     features: torch.Tensor, alive: torch.Tensor, coefficients: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """Responsibilities (B, N, K) and mean log-likelihood per alive point (B,)."""
+    """Responsibilities (B, N, K) and mean log-likelihood per alive point (B,).
+
+    A hand-rolled log-sum-exp that reuses its exponentials for the responsibilities
+    (torch.logsumexp plus a second exp costs twice as much for small K).
+    """
     log_prob = features @ coefficients  # (B, N, K)
-    norm = torch.logsumexp(log_prob, dim=-1)
-    resp = torch.exp(log_prob - norm[..., None]) * alive[..., None]
-    mean_ll = (norm * alive).sum(1) / alive.sum(1).clamp_min(1)
+    peak = log_prob.amax(dim=-1, keepdim=True)
+    scaled = (log_prob - peak).exp_()
+    total = scaled.sum(dim=-1, keepdim=True)
+    resp = scaled.div_(total).mul_(alive[..., None])
+    norm = (peak + total.log()).squeeze(-1)
+    mean_ll = (torch.where(alive > 0, norm, 0.0)).sum(1) / alive.sum(1).clamp_min(1)
     return resp, mean_ll
 
 
