@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import torch
 from rich.console import Console
@@ -21,61 +24,44 @@ from swarm_marl.bench import (
 )
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.evaluation import play_episodes
 from swarm_marl.paths import available_names
+from swarm_marl.train.checkpoint import CheckpointError
 
 console = Console(width=max(120, Console().width))
 
 
-def make_commander(name: str, seed: int):
-    """(engine) -> outcome: one decision step driven by the named commander."""
+def resolve_commander(name: str, seed: int = 0):
+    """(commander, per_unit): a baseline by name, or a trained policy from a checkpoint."""
     if name in COMMANDERS:
-        commander = COMMANDERS[name](seed=seed)
-        return lambda engine: engine.step(commander(engine))
-    controller = PER_UNIT_CONTROLLERS[name]
-    return lambda engine: engine.step_controls(controller(engine))
+        return COMMANDERS[name](seed=seed), False
+    if name in PER_UNIT_CONTROLLERS:
+        return PER_UNIT_CONTROLLERS[name], True
+    path = Path(name.removeprefix("checkpoint:"))
+    if path.exists():
+        from swarm_marl.train.policy import load_policy
+
+        return load_policy(path)[0], False
+    choices = ", ".join([*COMMANDERS, *PER_UNIT_CONTROLLERS])
+    raise ConfigError(f"commander: {name!r} is neither one of {choices} nor a checkpoint path")
 
 
-def run_episodes(
-    engine: SwarmEngagement, commander: str, seed: int = 0, frames: list | None = None
-) -> dict[str, torch.Tensor]:
-    """Play one episode in every environment; per-environment (B,) episode figures.
-
-    With `frames`, a picture of environment 0 is appended after every step it plays.
-    """
-    step = make_commander(commander, seed)
-    renderer = None
-    if frames is not None:
-        from swarm_marl.envs.render import FrameRenderer
-
-        renderer = FrameRenderer()
-        engine.observe()
-        frames.append(renderer.rgb_array(engine))
-    running = torch.ones(engine.num_envs, dtype=torch.bool)
-    figures = {
-        "decision steps": torch.zeros(engine.num_envs),
-        "return": torch.zeros(engine.num_envs),
-        "eliminated": torch.zeros(engine.num_envs),
-        "leaked": torch.zeros(engine.num_envs),
-        "controlled lost": torch.zeros(engine.num_envs),
-    }
-    while running.any():
-        out = step(engine)
-        if renderer is not None and running[0]:
-            frames.append(renderer.rgb_array(engine))
-        figures["return"] += torch.where(running, out.reward, 0.0)
-        ended = running & (out.terminated | out.truncated)
-        totals = engine.episode_totals
-        for name, key in (
-            ("eliminated", "eliminated"),
-            ("leaked", "leaked"),
-            ("controlled lost", "lost"),
-        ):
-            figures[name] = torch.where(ended, totals[key].float(), figures[name])
-        figures["decision steps"] = torch.where(
-            ended, engine.step_count.float(), figures["decision steps"]
-        )
-        running &= ~ended
-    return figures
+def _figures_table(title: str, rows: dict[str, dict[str, float]]) -> Table:
+    table = Table(title=title)
+    columns = ("elimination_rate", "leak_rate", "clear_rate", "steps_to_clear", "return", "lost")
+    table.add_column("commander")
+    for column in columns:
+        table.add_column(column.replace("_", " "), justify="right")
+    for name, summary in rows.items():
+        cells = []
+        for column in columns:
+            value = summary[column]
+            percent = column.endswith("rate")
+            cells.append(
+                "-" if math.isnan(value) else f"{value:.0%}" if percent else f"{value:.2f}"
+            )
+        table.add_row(name, *cells)
+    return table
 
 
 def _play(args: argparse.Namespace) -> int:
@@ -86,28 +72,131 @@ def _play(args: argparse.Namespace) -> int:
         overrides=args.set,
         adversary_strategy=args.adversary,
     )
+    commander, per_unit = resolve_commander(args.commander, args.seed)
     frames: list | None = [] if args.gif else None
     start = time.perf_counter()
-    figures = run_episodes(engine, args.commander, args.seed, frames)
+    figures = play_episodes(engine, commander, per_unit=per_unit, frames=frames)
     elapsed = time.perf_counter() - start
     attackers = engine.strategy.name if engine.strategy else "external"
-    table = Table(title=f"{engine.config.name}: {args.commander} commander vs {attackers}")
-    for column in ("figure", "mean", "min", "max"):
-        table.add_column(column, justify="left" if column == "figure" else "right")
-    for name, values in figures.items():
-        table.add_row(name, f"{values.mean():.2f}", f"{values.min():.2f}", f"{values.max():.2f}")
-    console.print(table)
-    cleared = (figures["eliminated"] == engine.num_adversary_units).float().mean().item()
+    title = f"{engine.config.name}: {args.commander} commander vs {attackers}"
+    console.print(_figures_table(title, {args.commander: figures.summary()}))
     console.print(
         f"{args.episodes} episode(s) of {engine.num_commander_units} controlled vs "
-        f"{engine.num_adversary_units} attackers, seed {args.seed}: every attacker "
-        f"eliminated in {cleared:.0%} of episodes; wall time {elapsed:.2f} s"
+        f"{engine.num_adversary_units} attackers, seed {args.seed}, "
+        f"mean {figures.steps.mean():.1f} decision steps; wall time {elapsed:.2f} s"
     )
     if args.gif:
         from swarm_marl.envs.render import write_video
 
         path = write_video(frames, args.gif)
         console.print(f"episode 0 written to {path} ({len(frames)} frames)")
+    return 0
+
+
+def _train(args: argparse.Namespace) -> int:
+    from swarm_marl.train import load_run_config, train
+    from swarm_marl.train.config import RunConfig
+
+    if args.resume:
+        run_dir = Path(args.resume)
+        saved = run_dir / "config.yaml"
+        if not saved.is_file():
+            raise ConfigError(f"--resume {run_dir}: no config.yaml there (not a run folder)")
+        from swarm_marl.config import apply_overrides, read_yaml, validate_config
+        from swarm_marl.train.config import _TOP_LEVEL_SHORTCUTS
+
+        fixed = []
+        for text in args.set:
+            key, sep, value = text.partition("=")
+            fixed.append(f"{_TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())}{sep}{value}")
+        data = apply_overrides(read_yaml(saved), fixed, RunConfig)
+        config = validate_config(RunConfig, data, str(saved))
+    else:
+        config = load_run_config(args.curriculum, args.agent, args.set)
+        stamp = time.strftime("%Y%m%d-%H%M%S")
+        run_dir = Path(
+            args.run_dir
+            or Path("runs")
+            / f"{config.curriculum.name}-{config.agent.name}-seed{config.seed}-{stamp}"
+        )
+    console.print(
+        f"run folder: {run_dir}  ({config.total_frames:,} frames, "
+        f"{len(config.curriculum.stages)} stages, agent {config.agent.name})"
+    )
+    start = time.perf_counter()
+    result = train(config, run_dir, resume=bool(args.resume), console=console)
+    elapsed = time.perf_counter() - start
+    if result.interrupted:
+        console.print(f"resume with: swarm-marl train --resume {run_dir}")
+        return 130
+    rows = {}
+    stage = config.curriculum.stages[result.stage]
+    for name in stage.scenarios:
+        rows[name] = {
+            key.split("/")[-1]: value
+            for key, value in result.last_eval.items()
+            if key.startswith(f"eval/{name}/")
+        }
+    console.print(_figures_table(f"final evaluation (stage {stage.name})", rows))
+    console.print(
+        f"{result.frames:,} frames, {result.updates:,} updates in {elapsed / 60:.1f} "
+        f"min; reward curve: {run_dir / 'reward_curve.png'}"
+    )
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    commander, _ = resolve_commander(args.checkpoint, args.seed)
+    rows = {}
+    names = [args.checkpoint] + (list(COMMANDERS) if args.baselines else [])
+    for name in names:
+        engine = SwarmEngagement(
+            args.scenario,
+            num_envs=args.episodes,
+            seed=args.seed,
+            overrides=args.set,
+            adversary_strategy=args.adversary,
+        )
+        policy = commander if name == args.checkpoint else COMMANDERS[name](seed=args.seed)
+        label = "checkpoint" if name == args.checkpoint else name
+        rows[label] = play_episodes(engine, policy).summary()
+    if args.json:
+        clean = {
+            name: {k: (None if math.isnan(v) else v) for k, v in summary.items()}
+            for name, summary in rows.items()
+        }
+        payload = {
+            "scenario": args.scenario,
+            "episodes": args.episodes,
+            "seed": args.seed,
+            "results": clean,
+        }
+        sys.stdout.write(json.dumps(payload, indent=2) + "\n")
+    else:
+        console.print(
+            _figures_table(f"{args.scenario}: {args.episodes} episodes, seed {args.seed}", rows)
+        )
+    return 0
+
+
+def _render(args: argparse.Namespace) -> int:
+    from swarm_marl.envs.render import write_video
+
+    commander, per_unit = resolve_commander(args.checkpoint, args.seed)
+    engine = SwarmEngagement(
+        args.scenario,
+        num_envs=1,
+        seed=args.seed,
+        overrides=args.set,
+        adversary_strategy=args.adversary,
+    )
+    frames: list = []
+    summary = play_episodes(engine, commander, per_unit=per_unit, frames=frames).summary()
+    path = write_video(frames, args.out)
+    console.print(
+        f"{path}: {len(frames)} frames; eliminated {summary['elimination_rate']:.0%}, "
+        f"leaked {summary['leak_rate']:.0%}, return {summary['return']:.1f}"
+    )
     return 0
 
 
@@ -215,6 +304,8 @@ def _list(args: argparse.Namespace) -> int:
     console.print("scenarios:  " + ", ".join(available_names("envs")))
     console.print("strategies: " + ", ".join(available_strategies()))
     console.print("commanders: " + ", ".join([*COMMANDERS, *PER_UNIT_CONTROLLERS]))
+    console.print("agents:     " + ", ".join(available_names("agents")))
+    console.print("curricula:  " + ", ".join(available_names("curricula")))
     return 0
 
 
@@ -226,9 +317,9 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("scenario", nargs="?", default="paper_s1", help="name or YAML path")
     play.add_argument(
         "--commander",
-        choices=[*COMMANDERS, *PER_UNIT_CONTROLLERS],
         default="heuristic",
-        help="heuristic / random: group actions; pursuit / idle: per-unit reference controls",
+        help="heuristic, random (group actions), pursuit, idle (per-unit reference "
+        "controls), or a checkpoint file / run folder",
     )
     play.add_argument("--adversary", default=None, help="strategy name (default: the scenario's)")
     play.add_argument("--episodes", type=int, default=1, help="episodes, run as one batch")
@@ -256,6 +347,40 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     bench.set_defaults(func=_bench)
 
+    train = sub.add_parser("train", help="train the TD3 commander through a curriculum")
+    train.add_argument("curriculum", nargs="?", default="quick", help="name or YAML path")
+    train.add_argument("--agent", default="td3", help="agent preset name or YAML path")
+    train.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="run config override, e.g. total_frames=20000",
+    )
+    train.add_argument("--run-dir", default=None, help="run folder (default: runs/<name>-...)")
+    train.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
+    train.set_defaults(func=_train)
+
+    evaluate = sub.add_parser("eval", help="evaluate a checkpoint (deterministic policy)")
+    evaluate.add_argument("checkpoint", help="checkpoint file or run folder")
+    evaluate.add_argument("--scenario", default="paper_s1")
+    evaluate.add_argument("--episodes", type=int, default=32)
+    evaluate.add_argument("--adversary", default=None, help="strategy name (default: scenario's)")
+    evaluate.add_argument("--seed", type=int, default=12_345)
+    evaluate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    evaluate.add_argument("--baselines", action="store_true", help="also heuristic and random")
+    evaluate.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    evaluate.set_defaults(func=_eval)
+
+    render = sub.add_parser("render", help="write an episode of a checkpoint as GIF/MP4")
+    render.add_argument("checkpoint", help="checkpoint file, run folder, or a baseline name")
+    render.add_argument("--scenario", default="paper_s1")
+    render.add_argument("--out", required=True, help="FILE.gif or FILE.mp4")
+    render.add_argument("--adversary", default=None)
+    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    render.set_defaults(func=_render)
+
     listing = sub.add_parser("list", help="list shipped scenarios, strategies, commanders")
     listing.set_defaults(func=_list)
     return parser
@@ -267,6 +392,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.func(args)
     except ConfigError as exc:
         console.print(f"[red]configuration error:[/red]\n{exc}")
+        return 2
+    except CheckpointError as exc:
+        console.print(f"[red]checkpoint error:[/red] {exc}")
         return 2
     except KeyboardInterrupt:
         console.print("interrupted")

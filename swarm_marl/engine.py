@@ -123,6 +123,7 @@ class SwarmEngagement:
         self.observation_size = observation_size(cfg)
         self.action_size = cfg.action.action_size
         self.last_decoded: dict[str, DecodedAction] = {}
+        self.last_observations: dict[str, torch.Tensor] = {}
 
         self.commander_state = torch.zeros(
             num_envs, self.num_commander_units, 5, device=self.device
@@ -326,11 +327,12 @@ class SwarmEngagement:
     def observe(self) -> dict[str, torch.Tensor]:
         """(B, D) float32 observations of both sides for the current state."""
         time_left = 1.0 - (self.step_count.float() / self.config.max_cycles).clamp(0.0, 1.0)
-        return self.observer.observe(
+        self.last_observations = self.observer.observe(
             (self.commander_state, self.commander_alive),
             (self.adversary_state, self.adversary_alive),
             time_left,
         )
+        return self.last_observations
 
     def decode(self, side: str, action: torch.Tensor) -> DecodedAction:
         """Turn one side's (B, 1+4G) action into per-unit controls (see `control`)."""

@@ -61,77 +61,11 @@ class SwarmTorchRLEnv(EnvBase):
         self._make_specs()
 
     def _make_specs(self) -> None:
-        b = self.batch_size[0]
-        low, high = (
-            torch.as_tensor(x, device=self.device) for x in observation_bounds(self.engine.config)
+        low, high = observation_bounds(self.engine.config)
+        specs = build_specs(
+            low, high, self.engine.action_size, self.batch_size[0], self.acting_sides, self.device
         )
-        size = self.engine.action_size
-        group = (b, 1)
-
-        def per_side(make) -> Composite:
-            return Composite(
-                {side: Composite(make(side), shape=group, device=self.device) for side in SIDES},
-                shape=(b,),
-                device=self.device,
-            )
-
-        observation = per_side(
-            lambda side: {
-                "observation": Bounded(
-                    low.expand(*group, -1),
-                    high.expand(*group, -1),
-                    shape=(*group, len(low)),
-                    dtype=torch.float32,
-                    device=self.device,
-                )
-            }
-        )
-        observation["info"] = Composite(
-            {
-                key: Unbounded(shape=(b,), dtype=torch.int64, device=self.device)
-                for key in INFO_KEYS
-            },
-            shape=(b,),
-            device=self.device,
-        )
-        self.observation_spec = observation
-        self.action_spec = Composite(
-            {
-                side: Composite(
-                    {
-                        "action": Bounded(
-                            -1.0, 1.0, shape=(*group, size), dtype=torch.float32, device=self.device
-                        )
-                    },
-                    shape=group,
-                    device=self.device,
-                )
-                for side in self.acting_sides
-            },
-            shape=(b,),
-            device=self.device,
-        )
-        self.reward_spec = per_side(
-            lambda side: {
-                "reward": Unbounded(shape=(*group, 1), dtype=torch.float32, device=self.device)
-            }
-        )
-        flags = {
-            name: Categorical(2, shape=(b, 1), dtype=torch.bool, device=self.device)
-            for name in ("done", "terminated", "truncated")
-        }
-        group_flags = {
-            side: Composite(
-                {
-                    name: Categorical(2, shape=(*group, 1), dtype=torch.bool, device=self.device)
-                    for name in ("done", "terminated", "truncated")
-                },
-                shape=group,
-                device=self.device,
-            )
-            for side in SIDES
-        }
-        self.done_spec = Composite({**flags, **group_flags}, shape=(b,), device=self.device)
+        self.observation_spec, self.action_spec, self.reward_spec, self.done_spec = specs
 
     # ------------------------------------------------------------------ EnvBase hooks
     def _set_seed(self, seed: int | None) -> None:
@@ -194,6 +128,64 @@ class SwarmTorchRLEnv(EnvBase):
         for key, value in info.items():
             out.set(("info", key), value.clone())
         return out
+
+
+def build_specs(low, high, action_size: int, num_envs: int, acting_sides, device):
+    """(observation, action, reward, done) specs of a batch of `num_envs` engagements."""
+    low = torch.as_tensor(low, device=device)
+    high = torch.as_tensor(high, device=device)
+    b, group = num_envs, (num_envs, 1)
+
+    def composite(entries, shape=(b,)) -> Composite:
+        return Composite(entries, shape=shape, device=device)
+
+    def bounded(lo, hi, shape) -> Bounded:
+        return Bounded(lo, hi, shape=shape, dtype=torch.float32, device=device)
+
+    def flag(shape) -> Categorical:
+        return Categorical(2, shape=shape, dtype=torch.bool, device=device)
+
+    observation = composite(
+        {
+            side: composite(
+                {
+                    "observation": bounded(
+                        low.expand(*group, -1), high.expand(*group, -1), (*group, len(low))
+                    )
+                },
+                group,
+            )
+            for side in SIDES
+        }
+    )
+    observation["info"] = composite(
+        {key: Unbounded(shape=(b,), dtype=torch.int64, device=device) for key in INFO_KEYS}
+    )
+    action = composite(
+        {
+            side: composite({"action": bounded(-1.0, 1.0, (*group, action_size))}, group)
+            for side in acting_sides
+        }
+    )
+    reward = composite(
+        {
+            side: composite(
+                {"reward": Unbounded(shape=(*group, 1), dtype=torch.float32, device=device)}, group
+            )
+            for side in SIDES
+        }
+    )
+    names = ("done", "terminated", "truncated")
+    done = composite(
+        {
+            **{name: flag((b, 1)) for name in names},
+            **{
+                side: composite({name: flag((*group, 1)) for name in names}, group)
+                for side in SIDES
+            },
+        }
+    )
+    return observation, action, reward, done
 
 
 def make_torchrl_env(

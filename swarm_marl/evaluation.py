@@ -1,0 +1,88 @@
+"""Play whole episodes with a commander and summarise them (used by play, eval, training).
+
+A commander is any callable `engine -> (B, 21) action` (see `swarm_marl.baselines`,
+`swarm_marl.train.policy.PolicyCommander`); per-unit reference controllers are
+accepted too with `per_unit=True`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from swarm_marl.engine import StepOutcome, SwarmEngagement
+
+
+@dataclass
+class EpisodeFigures:
+    """Per-environment figures of one finished episode each, (B,) float tensors."""
+
+    steps: torch.Tensor
+    returns: torch.Tensor
+    eliminated: torch.Tensor
+    leaked: torch.Tensor
+    lost: torch.Tensor
+    num_attackers: int
+
+    @property
+    def cleared(self) -> torch.Tensor:
+        return self.eliminated == self.num_attackers
+
+    def summary(self) -> dict[str, float]:
+        """Elimination and leak rates (per attacker), steps to clear, return, clear rate."""
+        cleared = self.cleared
+        steps_to_clear = self.steps[cleared].mean().item() if bool(cleared.any()) else math.nan
+        return {
+            "elimination_rate": (self.eliminated / self.num_attackers).mean().item(),
+            "leak_rate": (self.leaked / self.num_attackers).mean().item(),
+            "clear_rate": cleared.float().mean().item(),
+            "steps_to_clear": steps_to_clear,
+            "return": self.returns.mean().item(),
+            "steps": self.steps.mean().item(),
+            "lost": self.lost.mean().item(),
+        }
+
+
+def play_episodes(
+    engine: SwarmEngagement,
+    commander: Callable[[SwarmEngagement], torch.Tensor],
+    per_unit: bool = False,
+    frames: list[np.ndarray] | None = None,
+) -> EpisodeFigures:
+    """Play one episode in every environment of `engine` from its current state.
+
+    With `frames`, a picture of environment 0 is appended at the start and after every
+    step it plays.
+    """
+    renderer = None
+    engine.observe()
+    if frames is not None:
+        from swarm_marl.envs.render import FrameRenderer
+
+        renderer = FrameRenderer()
+        frames.append(renderer.rgb_array(engine))
+    num_envs = engine.num_envs
+    running = torch.ones(num_envs, dtype=torch.bool, device=engine.device)
+    zeros = lambda: torch.zeros(num_envs, device=engine.device)  # noqa: E731
+    steps, returns, eliminated, leaked, lost = zeros(), zeros(), zeros(), zeros(), zeros()
+    while bool(running.any()):
+        out: StepOutcome = (
+            engine.step_controls(commander(engine)) if per_unit else engine.step(commander(engine))
+        )
+        if per_unit:
+            engine.observe()
+        if renderer is not None and bool(running[0]):
+            frames.append(renderer.rgb_array(engine))
+        returns += torch.where(running, out.reward, 0.0)
+        ended = running & (out.terminated | out.truncated)
+        totals = engine.episode_totals
+        eliminated = torch.where(ended, totals["eliminated"].float(), eliminated)
+        leaked = torch.where(ended, totals["leaked"].float(), leaked)
+        lost = torch.where(ended, totals["lost"].float(), lost)
+        steps = torch.where(ended, engine.step_count.float(), steps)
+        running &= ~ended
+    return EpisodeFigures(steps, returns, eliminated, leaked, lost, engine.num_adversary_units)

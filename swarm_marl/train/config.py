@@ -1,0 +1,182 @@
+"""Training configuration: agent presets (`agents/`), curricula (`curricula/`), run options.
+
+Each field has a one-line meaning; all are validated (unknown keys, wrong types and
+out-of-range values are errors naming the key). `--set key=value` overrides address
+the merged run config: `total_frames=20000`, `agent.optim.actor_lr=3e-4`, ...
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, model_validator
+
+from swarm_marl.config.loading import (
+    ConfigError,
+    apply_overrides,
+    read_yaml,
+    validate_config,
+)
+from swarm_marl.config.schema import PositiveFloat, Probability, Section
+from swarm_marl.paths import available_names, resolve_config_path
+
+PositiveInt = Annotated[int, Field(ge=1)]
+
+
+class NetworkConfig(Section):
+    features: PositiveInt = 1024
+    """Width of the feature extractor (paper: 1024)."""
+    hidden: Annotated[list[PositiveInt], Field(min_length=1)] = Field(
+        default_factory=lambda: [500, 300, 100]
+    )
+    """Hidden layers after the extractor (paper: 500-300-100), actor and critics alike."""
+
+
+class OptimConfig(Section):
+    actor_lr: PositiveFloat = 3e-4
+    critic_lr: PositiveFloat = 3e-4
+    weight_decay: Annotated[float, Field(ge=0)] = 0.0
+    grad_clip: PositiveFloat = 10.0
+
+
+class LossConfig(Section):
+    gamma: Probability = 0.98
+    tau: Probability = 0.005
+    """Soft target update rate (target ← (1 - tau)·target + tau·online)."""
+    policy_noise: Annotated[float, Field(ge=0)] = 0.2
+    noise_clip: Annotated[float, Field(ge=0)] = 0.5
+    policy_delay: PositiveInt = 2
+    """Actor (and target) updates once per this many critic updates."""
+
+
+class ExplorationConfig(Section):
+    sigma_init: Annotated[float, Field(ge=0)] = 0.4
+    sigma_end: Annotated[float, Field(ge=0)] = 0.05
+    annealing_frames: PositiveInt = 100_000
+
+
+class ReplayConfig(Section):
+    size: PositiveInt = 200_000
+    batch_size: PositiveInt = 256
+
+
+class CollectorConfig(Section):
+    num_envs: PositiveInt = 32
+    """Environments stepped together in the batched engine."""
+    frames_per_batch: PositiveInt = 256
+    init_random_frames: Annotated[int, Field(ge=0)] = 2_048
+    updates_per_batch: PositiveInt = 64
+    """Gradient steps (critic) after each collected batch."""
+    backend: Literal["direct", "process"] = "direct"
+    """`process`: a MultiSyncCollector with `num_collectors` worker processes."""
+    num_collectors: PositiveInt = 1
+
+
+class AgentConfig(Section):
+    """A TD3 commander preset (`agents/<name>.yaml`)."""
+
+    name: str = "td3"
+    description: str = ""
+    network: NetworkConfig = NetworkConfig()
+    optim: OptimConfig = OptimConfig()
+    loss: LossConfig = LossConfig()
+    exploration: ExplorationConfig = ExplorationConfig()
+    replay: ReplayConfig = ReplayConfig()
+    collector: CollectorConfig = CollectorConfig()
+
+
+class PromotionConfig(Section):
+    """When a stage ends: an evaluation threshold held `hold` times, or a frame budget."""
+
+    metric: Literal["elimination_rate", "return", "leak_rate"] = "elimination_rate"
+    threshold: float | None = None
+    hold: PositiveInt = 2
+    frames: PositiveInt | None = None
+    """Frame budget of the stage (the stage also ends here if the threshold is not met)."""
+
+    @model_validator(mode="after")
+    def _some_rule(self) -> PromotionConfig:
+        if self.threshold is None and self.frames is None:
+            raise ValueError("give a threshold, a frames budget, or both")
+        return self
+
+
+class StageConfig(Section):
+    name: str
+    scenarios: Annotated[dict[str, PositiveFloat], Field(min_length=1)]
+    """Scenario name or path -> weight (share of the environments)."""
+    overrides: dict[str, list[str]] = Field(default_factory=dict)
+    """Per scenario of the stage, dotted overrides (e.g. a smaller controlled swarm)."""
+
+    @model_validator(mode="after")
+    def _overrides_name_stage_scenarios(self) -> StageConfig:
+        unknown = set(self.overrides) - set(self.scenarios)
+        if unknown:
+            raise ValueError(f"overrides for scenarios not in the stage: {sorted(unknown)}")
+        return self
+
+    promotion: PromotionConfig
+
+
+class CurriculumConfig(Section):
+    """`curricula/<name>.yaml`: ordered stages and the run's budgets."""
+
+    name: str = "curriculum"
+    description: str = ""
+    total_frames: PositiveInt = 100_000
+    """Frame budget of the whole run (over all stages)."""
+    stages: Annotated[list[StageConfig], Field(min_length=1)]
+    eval_every_frames: PositiveInt = 10_000
+    eval_episodes: PositiveInt = 16
+    """Episodes per scenario of the current stage at each evaluation."""
+    gif_every_evals: Annotated[int, Field(ge=0)] = 0
+    """Write an episode GIF every this many evaluations (0: only at the end)."""
+
+
+class RunConfig(Section):
+    """Everything a run needs; written to `<run>/config.yaml`."""
+
+    agent: AgentConfig
+    curriculum: CurriculumConfig
+    seed: int = 0
+    device: str = "cpu"
+    save_replay: bool = True
+    """Keep the replay buffer in checkpoints (exact resume; larger files)."""
+    checkpoint_every_frames: PositiveInt = 20_000
+
+    @property
+    def total_frames(self) -> int:
+        return self.curriculum.total_frames
+
+
+def _load_named(folder: str, name_or_path: str | Path) -> dict[str, Any]:
+    path = resolve_config_path(folder, name_or_path)
+    if path is None:
+        names = ", ".join(available_names(folder)) or "(none)"
+        kind = "agent" if folder == "agents" else "curriculum"
+        raise ConfigError(f"unknown {kind} {str(name_or_path)!r}; available: {names}")
+    data = read_yaml(path)
+    data.setdefault("name", path.stem)
+    return data
+
+
+_TOP_LEVEL_SHORTCUTS = {"total_frames": "curriculum.total_frames",
+                        "eval_every_frames": "curriculum.eval_every_frames",
+                        "eval_episodes": "curriculum.eval_episodes"}  # fmt: skip
+
+
+def load_run_config(
+    curriculum: str | Path, agent: str | Path = "td3", overrides: list[str] | tuple = ()
+) -> RunConfig:
+    """Merge an agent preset and a curriculum, then apply `key=value` overrides."""
+    data = {
+        "agent": _load_named("agents", agent),
+        "curriculum": _load_named("curricula", curriculum),
+    }
+    fixed = []
+    for text in overrides:
+        key, sep, value = text.partition("=")
+        fixed.append(f"{_TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())}{sep}{value}")
+    data = apply_overrides(data, fixed, RunConfig)
+    return validate_config(RunConfig, data, f"{curriculum} + {agent}")
