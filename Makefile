@@ -14,11 +14,10 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP)
 
-# Main job. Until the TD3 training issue lands this plays a batch of scripted
-# episodes on paper_s1 (pursuit commander vs the `spread` attackers) and prints
-# their summary.
+# Main job: train the TD3 commander on the short `quick` curriculum (easy, then
+# paper_s1) with the small network; writes runs/quick-td3_small-seed0-<time>/.
 train: setup
-	$(BIN)/swarm-marl play paper_s1 --episodes 16
+	$(BIN)/swarm-marl train quick --agent td3_small
 
 test: setup
 	$(BIN)/python -m pytest

@@ -1,8 +1,8 @@
 # A smaller, faster TD3 commander for short runs on a CPU.
 description: TD3, small network (feature extractor 256, MLP 256-128).
 network: {features: 256, hidden: [256, 128]}
-optim: {actor_lr: 0.001, critic_lr: 0.001}
+optim: {actor_lr: 0.0001, critic_lr: 0.001}
 loss: {gamma: 0.98, tau: 0.01, policy_noise: 0.2, noise_clip: 0.5, policy_delay: 2}
 exploration: {sigma_init: 0.5, sigma_end: 0.05, annealing_frames: 30000}
 replay: {size: 100000, batch_size: 256}
-collector: {num_envs: 32, frames_per_batch: 256, init_random_frames: 2048, updates_per_batch: 32}
+collector: {num_envs: 32, frames_per_batch: 256, init_random_frames: 2048, updates_per_batch: 48}

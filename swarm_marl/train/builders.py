@@ -167,6 +167,8 @@ def make_collector(
 ) -> Collector:
     """TorchRL `Collector` over the batched env (or `num_collectors` processes)."""
     cfg = agent.collector
+    # whole batches only (TorchRL warns otherwise)
+    total_frames = -(-total_frames // cfg.frames_per_batch) * cfg.frames_per_batch
     if cfg.backend == "process":
         if make_env_fn is None:
             raise ValueError("collector.backend=process needs an env factory")
@@ -179,6 +181,7 @@ def make_collector(
             frames_per_batch=cfg.frames_per_batch,
             total_frames=total_frames,
             init_random_frames=init_random_frames,
+            auto_register_policy_transforms=False,
         )
     return Collector(
         env,
@@ -186,6 +189,7 @@ def make_collector(
         frames_per_batch=cfg.frames_per_batch,
         total_frames=total_frames,
         init_random_frames=init_random_frames,
+        auto_register_policy_transforms=False,
     )
 
 

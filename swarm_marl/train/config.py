@@ -48,6 +48,8 @@ class LossConfig(Section):
     noise_clip: Annotated[float, Field(ge=0)] = 0.5
     policy_delay: PositiveInt = 2
     """Actor (and target) updates once per this many critic updates."""
+    reward_scale: PositiveFloat = 0.1
+    """Rewards are multiplied by this before storage (keeps Q and its gradients moderate)."""
 
 
 class ExplorationConfig(Section):

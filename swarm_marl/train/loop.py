@@ -267,7 +267,9 @@ def train(
                 for batch in collector:
                     timing["collect"] += time.perf_counter() - tick
                     frames += batch.numel()
-                    replay.extend(batch.reshape(-1))
+                    stored = batch.reshape(-1).clone()
+                    stored["next", "commander", "reward"] *= agent.loss.reward_scale
+                    replay.extend(stored)
                     exploration.step(batch.numel())
                     tick = time.perf_counter()
                     losses = {}
@@ -361,8 +363,9 @@ def _update(agent, loss, target_updater, optimizers, replay, updates_done) -> di
         for optimizer in optimizers.values():
             optimizer.zero_grad(set_to_none=True)
         objective.backward()
-        params = [p for group in optimizers["critic"].param_groups for p in group["params"]]
-        torch.nn.utils.clip_grad_norm_(params, agent.optim.grad_clip)
+        for optimizer in optimizers.values():
+            params = [p for group in optimizer.param_groups for p in group["params"]]
+            torch.nn.utils.clip_grad_norm_(params, agent.optim.grad_clip)
         optimizers["critic"].step()
         total_q += values["loss_qvalue"].item()
         if update_actor:

@@ -1,0 +1,168 @@
+"""Training end to end through the CLI at a tiny budget; resume; checkpoints; the critic."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from swarm_marl.cli import main
+from swarm_marl.train import CheckpointError, builders, load_checkpoint, load_run_config, train
+from swarm_marl.train import loop as train_loop
+
+TINY = [
+    "--set",
+    "total_frames=512",
+    "--set",
+    "eval_every_frames=256",
+    "--set",
+    "eval_episodes=2",
+    "--set",
+    "checkpoint_every_frames=256",
+    "--set",
+    "agent.collector.num_envs=8",
+    "--set",
+    "agent.collector.frames_per_batch=64",
+    "--set",
+    "agent.collector.init_random_frames=128",
+    "--set",
+    "agent.collector.updates_per_batch=4",
+    "--set",
+    "agent.network.features=32",
+    "--set",
+    "agent.network.hidden=[32]",
+]
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("runs") / "tiny"
+    assert main(["train", "quick", "--agent", "td3_small", *TINY, "--run-dir", str(folder)]) == 0
+    return folder
+
+
+def test_train_writes_a_complete_run_folder(run_dir: Path):
+    for name in ("config.yaml", "metrics.csv", "checkpoint.pt", "reward_curve.png"):
+        assert (run_dir / name).is_file(), name
+    assert list((run_dir / "episodes").glob("*.gif"))
+    series = train_loop.read_metrics(run_dir / "metrics.csv")
+    for key in (
+        "eval/elimination_rate",
+        "eval/leak_rate",
+        "eval/steps",
+        "eval/return",
+        "loss/qvalue",
+        "perf/fps",
+        "perf/updates_per_s",
+        "train/reward",
+    ):
+        assert key in series, key
+    payload = load_checkpoint(run_dir)
+    assert payload["frames"] >= 512 and payload["updates"] > 0
+
+
+def test_resume_continues_from_the_saved_frames_with_the_same_config(run_dir: Path):
+    before = load_checkpoint(run_dir)
+    config_before = (run_dir / "config.yaml").read_text()
+    assert main(["train", "--resume", str(run_dir), "--set", "total_frames=768"]) == 0
+    after = load_checkpoint(run_dir)
+    assert after["frames"] >= 768 > before["frames"]
+    assert after["updates"] > before["updates"]
+    assert config_before.replace("512", "768") == (run_dir / "config.yaml").read_text()
+    series = train_loop.read_metrics(run_dir / "metrics.csv")
+    frames = [f for f, _ in series["train/reward"]]
+    assert frames == sorted(frames) and frames[-1] >= 768
+
+
+def test_eval_json_and_render(run_dir: Path, tmp_path, capsys):
+    assert (
+        main(["eval", str(run_dir), "--scenario", "paper_easy", "--episodes", "2", "--json"]) == 0
+    )
+    result = json.loads(capsys.readouterr().out)
+    assert 0.0 <= result["results"]["checkpoint"]["elimination_rate"] <= 1.0
+    gif = tmp_path / "episode.gif"
+    assert (
+        main(
+            [
+                "render",
+                str(run_dir / "checkpoint.pt"),
+                "--scenario",
+                "paper_easy",
+                "--out",
+                str(gif),
+            ]
+        )
+        == 0
+    )
+    assert gif.is_file()
+    assert main(["play", "paper_easy", "--commander", str(run_dir)]) == 0
+
+
+def test_corrupt_and_foreign_checkpoints_give_clear_errors(tmp_path, capsys):
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_checkpoint(garbage)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"state_dict": {}}, foreign)
+    with pytest.raises(CheckpointError, match="not a swarm_marl TD3 checkpoint"):
+        load_checkpoint(foreign)
+    with pytest.raises(CheckpointError, match="no checkpoint at"):
+        load_checkpoint(tmp_path / "missing.pt")
+    assert main(["eval", str(garbage)]) == 2
+    assert "checkpoint error" in capsys.readouterr().out
+
+
+def test_mismatched_checkpoint_is_refused(run_dir: Path, tmp_path):
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "checkpoint.pt").write_bytes((run_dir / "checkpoint.pt").read_bytes())
+    config = load_run_config("quick", "td3_small", [a for a in TINY if a != "--set"])
+    with pytest.raises(CheckpointError, match="another agent config"):
+        train(config, other, resume=True)
+
+
+def test_ctrl_c_saves_a_checkpoint_that_resumes(tmp_path, monkeypatch):
+    config = load_run_config("quick", "td3_small", [a for a in TINY if a != "--set"])
+    calls = {"n": 0}
+    real_update = train_loop._update
+
+    def interrupting_update(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real_update(*args, **kwargs)
+
+    monkeypatch.setattr(train_loop, "_update", interrupting_update)
+    result = train(config, tmp_path / "run")
+    assert result.interrupted
+    saved = load_checkpoint(tmp_path / "run")
+    assert saved["frames"] == result.frames > 0
+    monkeypatch.setattr(train_loop, "_update", real_update)
+    finished = train(config, tmp_path / "run", resume=True)
+    assert not finished.interrupted and finished.frames >= 512
+
+
+def test_critic_loss_decreases_on_a_fixed_buffer():
+    torch.manual_seed(0)
+    config = load_run_config("quick", "td3_small", [a for a in TINY if a != "--set"])
+    stage = config.curriculum.stages[0]
+    env = builders.make_env(stage, 8)
+    scenario = builders.stage_scenario_config(stage)
+    actor = builders.make_actor(config.agent, scenario)
+    critic = builders.make_critic(config.agent, scenario)
+    loss, updater = builders.make_loss(config.agent, actor, critic, env)
+    optimizers = builders.make_optimizer(config.agent, loss)
+    replay = builders.make_replay_buffer(config.agent)
+    replay.extend(env.rollout(40, break_when_any_done=False).reshape(-1))  # random actions
+    fixed = replay.sample(256)
+    losses = []
+    for step in range(150):
+        values = loss(fixed)
+        optimizers["critic"].zero_grad()
+        values["loss_qvalue"].backward()
+        optimizers["critic"].step()
+        if step % 2 == 0:
+            updater.step()
+        losses.append(values["loss_qvalue"].item())
+    assert sum(losses[-10:]) / 10 < 0.5 * sum(losses[:10]) / 10
