@@ -8,7 +8,7 @@ from swarm_marl.cli import main
 def test_play_prints_a_summary(capsys):
     assert main(["play", "paper_s2", "--episodes", "2", "--seed", "3"]) == 0
     out = capsys.readouterr().out
-    assert "eliminated" in out and "2 episode(s) of 50 controlled vs 50 attackers" in out
+    assert "elimination rate" in out and "2 episode(s) of 50 controlled vs 50 attackers" in out
 
 
 def test_play_with_another_strategy_and_override(capsys):

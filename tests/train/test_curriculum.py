@@ -68,7 +68,7 @@ def test_shipped_curricula_and_agents_load():
 def test_run_config_errors_name_the_key():
     with pytest.raises(ConfigError, match="unknown curriculum 'fast'"):
         load_run_config("fast")
-    with pytest.raises(ConfigError, match=r"agent\.optim: unknown key 'lr'"):
+    with pytest.raises(ConfigError, match=r"unknown key 'lr' at agent\.optim; allowed: actor_lr"):
         load_run_config("quick", overrides=["agent.optim.lr=1"])
     with pytest.raises(
         ConfigError, match=r"curriculum\.total_frames: .*greater than or equal to 1"

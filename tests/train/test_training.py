@@ -117,7 +117,8 @@ def test_mismatched_checkpoint_is_refused(run_dir: Path, tmp_path):
     other = tmp_path / "other"
     other.mkdir()
     (other / "checkpoint.pt").write_bytes((run_dir / "checkpoint.pt").read_bytes())
-    config = load_run_config("quick", "td3_small", [a for a in TINY if a != "--set"])
+    tiny = [a for a in TINY if a != "--set"]
+    config = load_run_config("quick", "td3_small", [*tiny, "agent.network.features=48"])
     with pytest.raises(CheckpointError, match="another agent config"):
         train(config, other, resume=True)
 
