@@ -17,6 +17,7 @@ import torch
 
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.envs.common import ViewRenderer, episode_info
 from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
 from swarm_marl.observation import observation_bounds
 
@@ -54,7 +55,7 @@ class CommanderEnv(gymnasium.Env):
             -1.0, 1.0, (self.engine.action_size,), dtype=np.float32
         )
         self.render_mode = render_mode
-        self._renderer = None
+        self._renderer = ViewRenderer(render_mode, self.metadata["render_fps"])
         self._needs_reset = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -85,35 +86,13 @@ class CommanderEnv(gymnasium.Env):
         return observation, float(outcome.reward[0]), terminated, truncated, self._info()
 
     def _info(self) -> dict[str, int]:
-        engine = self.engine
-        decoded = engine.last_decoded.get("commander")
-        return {
-            "eliminated": int(engine.episode_totals["eliminated"][0]),
-            "leaked": int(engine.episode_totals["leaked"][0]),
-            "lost": int(engine.episode_totals["lost"][0]),
-            "commander_alive": int(engine.commander_alive[0].sum()),
-            "adversary_alive": int(engine.adversary_alive[0].sum()),
-            "groups": int(decoded.group_count[0]) if decoded is not None else 0,
-            "step": int(engine.step_count[0]),
-        }
+        return episode_info(self.engine)
 
     def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without render_mode")
-            return None
-        from swarm_marl.envs.render import FrameRenderer
-
-        if self._renderer is None:
-            self._renderer = FrameRenderer()
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array(self.engine)
-        self._renderer.show(self.engine, fps=self.metadata["render_fps"])
-        return None
+        return self._renderer.render(self.engine)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._renderer.close()
 
 
 def register() -> None:

@@ -85,12 +85,12 @@ import torch
 from pettingzoo import ParallelEnv
 
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.envs.common import ViewRenderer, episode_info
 from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
 from swarm_marl.observation import observation_bounds
 
 COMMANDER, ADVERSARY = "commander_0", "adversary_0"
 SIDE_OF = {COMMANDER: "commander", ADVERSARY: "adversary"}
-INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups", "step")
 STATE_FEATURES = 7  # per unit: x, y, cos θ, sin θ, v / v_max, ω / ω_max, alive
 
 
@@ -175,7 +175,7 @@ class SwarmEngagementEnv(ParallelEnv):
         }
         units = self.engine.num_commander_units + self.engine.num_adversary_units
         self.state_space = gymnasium.spaces.Box(-1.1, 1.1, (units * STATE_FEATURES,), np.float32)
-        self._renderer = None
+        self._renderer = ViewRenderer(render_mode, self.metadata["render_fps"])
         self._needs_reset = True
 
     # ------------------------------------------------------------------ spaces
@@ -253,45 +253,13 @@ class SwarmEngagementEnv(ParallelEnv):
         return {agent: observations[SIDE_OF[agent]][0].cpu().numpy() for agent in self.agents}
 
     def _infos(self) -> dict[str, dict[str, int]]:
-        engine = self.engine
-        totals = engine.episode_totals
-        shared = {
-            "eliminated": int(totals["eliminated"][0]),
-            "leaked": int(totals["leaked"][0]),
-            "lost": int(totals["lost"][0]),
-            "commander_alive": int(engine.commander_alive[0].sum()),
-            "adversary_alive": int(engine.adversary_alive[0].sum()),
-            "step": int(engine.step_count[0]),
-        }
-        infos = {}
-        for agent in self.agents:
-            decoded = engine.last_decoded.get(SIDE_OF[agent])
-            groups = int(decoded.group_count[0]) if decoded is not None else 0
-            infos[agent] = {**shared, "groups": groups}
-        return infos
+        return {agent: episode_info(self.engine, SIDE_OF[agent]) for agent in self.agents}
 
     def state(self) -> np.ndarray:
         return unit_state_vector(self.engine)
 
     def render(self) -> np.ndarray | None:
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without render_mode; pass render_mode=...")
-            return None
-        from swarm_marl.envs.render import FrameRenderer
-
-        if self._renderer is None:
-            self._renderer = FrameRenderer()
-        if self.render_mode == "rgb_array":
-            return self._renderer.rgb_array(self.engine)
-        self._renderer.show(self.engine, fps=self.metadata["render_fps"])
-        return None
+        return self._renderer.render(self.engine)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # matplotlib figures do not pickle; redrawn on demand
-        return state
+        self._renderer.close()
