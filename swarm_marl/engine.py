@@ -1,8 +1,13 @@
 """SwarmEngagement: the one batched engine every environment view runs on.
 
-One decision step (per-unit control level): clip controls, roll the unicycle model
-through `substeps` substeps, resolve contacts and leaks substep by substep, remove
-units that left the map, then count events, weight rewards and decide termination.
+Two levels of stepping:
+* `step(commander_action, adversary_action=None)`: the paper's full decision step -
+  decode the group actions into per-unit controls (`control`), then `step_controls`,
+  then observe both swarms (`observation`);
+* `step_controls(commander_controls, adversary_controls=None)`: clip per-unit controls,
+  roll the unicycle model through `substeps` substeps, resolve contacts and leaks
+  substep by substep, remove units that left the map, count events, weight rewards
+  and decide termination.
 All tensors carry a leading batch axis B; there is no Python loop over environments.
 
 Finished environments are not frozen: callers reset them (`reset(env_ids=...)`)
