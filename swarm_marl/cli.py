@@ -95,22 +95,11 @@ def _play(args: argparse.Namespace) -> int:
 
 def _train(args: argparse.Namespace) -> int:
     from swarm_marl.train import load_run_config, train
-    from swarm_marl.train.config import RunConfig
+    from swarm_marl.train.config import load_saved_run_config
 
     if args.resume:
         run_dir = Path(args.resume)
-        saved = run_dir / "config.yaml"
-        if not saved.is_file():
-            raise ConfigError(f"--resume {run_dir}: no config.yaml there (not a run folder)")
-        from swarm_marl.config import apply_overrides, read_yaml, validate_config
-        from swarm_marl.train.config import _TOP_LEVEL_SHORTCUTS
-
-        fixed = []
-        for text in args.set:
-            key, sep, value = text.partition("=")
-            fixed.append(f"{_TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())}{sep}{value}")
-        data = apply_overrides(read_yaml(saved), fixed, RunConfig)
-        config = validate_config(RunConfig, data, str(saved))
+        config = load_saved_run_config(run_dir, args.set)
     else:
         config = load_run_config(args.curriculum, args.agent, args.set)
         stamp = time.strftime("%Y%m%d-%H%M%S")

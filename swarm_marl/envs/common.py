@@ -2,10 +2,36 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import gymnasium
 import numpy as np
 
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.envs.options import adversary_strategy, scenario_overrides
+
+
+def build_engine(
+    scenario: str,
+    adversary: str | None,
+    max_cycles: int | None,
+    overrides: Mapping[str, Any] | None,
+    config_keys: Mapping[str, Any],
+    num_envs: int = 1,
+    device: str = "cpu",
+    seed: int | None = 0,
+) -> SwarmEngagement:
+    """The engine behind a view, from the views' shared keyword arguments."""
+    return SwarmEngagement(
+        scenario,
+        num_envs=num_envs,
+        device=device,
+        seed=seed,
+        overrides=scenario_overrides(max_cycles, overrides, config_keys),
+        adversary_strategy=adversary_strategy(adversary),
+    )
+
 
 INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups", "step")
 

@@ -16,9 +16,8 @@ import numpy as np
 import torch
 
 from swarm_marl.config import ConfigError
-from swarm_marl.engine import SwarmEngagement
-from swarm_marl.envs.common import ViewRenderer, episode_info
-from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
+from swarm_marl.envs.common import ViewRenderer, build_engine, episode_info
+from swarm_marl.envs.options import EXTERNAL
 from swarm_marl.observation import observation_bounds
 
 ENV_ID = "swarm_marl/Commander-v0"
@@ -42,13 +41,7 @@ class CommanderEnv(gymnasium.Env):
             raise ConfigError("adversary: the single-agent view needs a scripted adversary")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
-        self.engine = SwarmEngagement(
-            scenario,
-            num_envs=1,
-            seed=0,
-            overrides=scenario_overrides(max_cycles, overrides, config_keys),
-            adversary_strategy=adversary_strategy(adversary),
-        )
+        self.engine = build_engine(scenario, adversary, max_cycles, overrides, config_keys)
         low, high = observation_bounds(self.engine.config)
         self.observation_space = gymnasium.spaces.Box(low, high, dtype=np.float32)
         self.action_space = gymnasium.spaces.Box(

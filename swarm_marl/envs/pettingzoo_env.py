@@ -85,8 +85,8 @@ import torch
 from pettingzoo import ParallelEnv
 
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.envs.common import ViewRenderer, episode_info
-from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
+from swarm_marl.envs.common import ViewRenderer, build_engine, episode_info
+from swarm_marl.envs.options import EXTERNAL
 from swarm_marl.observation import observation_bounds
 
 COMMANDER, ADVERSARY = "commander_0", "adversary_0"
@@ -151,13 +151,7 @@ class SwarmEngagementEnv(ParallelEnv):
             overrides=overrides,
             **config_keys,
         )
-        self.engine = SwarmEngagement(
-            scenario,
-            num_envs=1,
-            seed=0,
-            overrides=scenario_overrides(max_cycles, overrides, config_keys),
-            adversary_strategy=adversary_strategy(adversary),
-        )
+        self.engine = build_engine(scenario, adversary, max_cycles, overrides, config_keys)
         self.render_mode = render_mode
         self.max_cycles = self.engine.config.max_cycles
         external = adversary == EXTERNAL

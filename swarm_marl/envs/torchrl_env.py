@@ -23,8 +23,9 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from swarm_marl.engine import SIDES, SwarmEngagement
-from swarm_marl.envs.options import EXTERNAL, adversary_strategy, scenario_overrides
+from swarm_marl.engine import SIDES
+from swarm_marl.envs.common import build_engine
+from swarm_marl.envs.options import EXTERNAL
 from swarm_marl.observation import observation_bounds
 
 INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups")
@@ -47,13 +48,15 @@ class SwarmTorchRLEnv(EnvBase):
         **config_keys: Any,
     ) -> None:
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
-        self.engine = SwarmEngagement(
+        self.engine = build_engine(
             scenario,
+            adversary,
+            max_cycles,
+            overrides,
+            config_keys,
             num_envs=num_envs,
             device=device,
             seed=seed,
-            overrides=scenario_overrides(max_cycles, overrides, config_keys),
-            adversary_strategy=adversary_strategy(adversary),
         )
         self._seeded = True  # the engine was just reset from `seed`
         self.external_adversary = adversary == EXTERNAL

@@ -168,6 +168,23 @@ _TOP_LEVEL_SHORTCUTS = {"total_frames": "curriculum.total_frames",
                         "eval_episodes": "curriculum.eval_episodes"}  # fmt: skip
 
 
+def _expand_shortcuts(overrides) -> list[str]:
+    fixed = []
+    for text in overrides:
+        key, sep, value = text.partition("=")
+        fixed.append(f"{_TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())}{sep}{value}")
+    return fixed
+
+
+def load_saved_run_config(run_dir: str | Path, overrides: list[str] | tuple = ()) -> RunConfig:
+    """A run folder's `config.yaml` with `key=value` overrides (e.g. a larger total_frames)."""
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{run_dir}: no config.yaml there (not a run folder)")
+    data = apply_overrides(read_yaml(path), _expand_shortcuts(overrides), RunConfig)
+    return validate_config(RunConfig, data, str(path))
+
+
 def load_run_config(
     curriculum: str | Path, agent: str | Path = "td3", overrides: list[str] | tuple = ()
 ) -> RunConfig:
@@ -176,9 +193,5 @@ def load_run_config(
         "agent": _load_named("agents", agent),
         "curriculum": _load_named("curricula", curriculum),
     }
-    fixed = []
-    for text in overrides:
-        key, sep, value = text.partition("=")
-        fixed.append(f"{_TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())}{sep}{value}")
-    data = apply_overrides(data, fixed, RunConfig)
+    data = apply_overrides(data, _expand_shortcuts(overrides), RunConfig)
     return validate_config(RunConfig, data, f"{curriculum} + {agent}")
