@@ -329,13 +329,23 @@ class SwarmEngagement:
     def external_adversary(self) -> bool:
         return self.strategy is None
 
-    def observe(self) -> dict[str, torch.Tensor]:
-        """(B, D) float32 observations of both sides for the current state."""
+    def observe(
+        self, env_ids: torch.Tensor | Sequence[int] | None = None
+    ) -> dict[str, torch.Tensor]:
+        """(B, D) float32 observations of both sides for the current state.
+
+        `env_ids`: only these environments changed since the last observation (a partial
+        reset); the others' mixture fits are reused instead of refitted.
+        """
+        only = None
+        if env_ids is not None and self.last_observations:
+            only = self._env_ids(env_ids)
         time_left = 1.0 - (self.step_count.float() / self.config.max_cycles).clamp(0.0, 1.0)
         self.last_observations = self.observer.observe(
             (self.commander_state, self.commander_alive),
             (self.adversary_state, self.adversary_alive),
             time_left,
+            only=only,
         )
         return self.last_observations
 

@@ -103,14 +103,30 @@ class SwarmObserver:
         """Forget the warm start of `env_ids` (their next fit starts cold)."""
         self._warm[env_ids] = False
 
-    def summarise(self, side: str, state: torch.Tensor, alive: torch.Tensor) -> SwarmSummary:
-        """Fit one side's (B, N, 5) swarm; stores the fit for the next warm start."""
+    def summarise(
+        self,
+        side: str,
+        state: torch.Tensor,
+        alive: torch.Tensor,
+        only: torch.Tensor | None = None,
+    ) -> SwarmSummary:
+        """Fit one side's (B, N, 5) swarm; stores the fit for the next warm start.
+
+        `only`: refit just these environments (freshly reset, so cold) and keep the
+        others' latest fit as it is - for partial resets between steps.
+        """
         cfg = self.config.observation
         points = state[..., :2] / self.scale
         options = dict(tol=cfg.tol, max_iter=cfg.max_iter, reg_covar=self.reg_covar)
         previous = self._previous[side]
         warm = self._warm if previous is not None else torch.zeros_like(self._warm)
-        if bool(warm.all()) and self.backend.name == "torch":
+        if only is not None and previous is not None:
+            fit = (
+                previous
+                if only.numel() == 0
+                else self._refit_some(points, alive, previous, only, options)
+            )
+        elif bool(warm.all()) and self.backend.name == "torch":
             options["max_iter"] = cfg.warm_max_iter
             fit = self.backend.fit_gmm(points, alive, cfg.n_components, init=previous, **options)
         elif bool(warm.any()) and self.backend.name == "torch":
@@ -122,6 +138,13 @@ class SwarmObserver:
         summary = SwarmSummary(fit=fit, alive_fraction=alive_fraction)
         self.latest[side] = summary
         return summary
+
+    def _refit_some(self, points, alive, previous, env_ids, options) -> GaussianMixtureFit:
+        """Cold-fit `env_ids` and merge them into `previous` (other rows unchanged)."""
+        n = self.config.observation.n_components
+        rng = _SubsetRandom(self.rng, env_ids)
+        fresh = self.backend.fit_gmm(points[env_ids], alive[env_ids], n, rng=rng, **options)
+        return _merge_fits(previous, {env_ids: fresh})
 
     def _fit_mixed(self, points, alive, previous, warm, options) -> GaussianMixtureFit:
         """Warm-start the environments that have a previous fit, cold-start the others."""
@@ -139,23 +162,21 @@ class SwarmObserver:
         hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **hot_options)
         cold_rng = _SubsetRandom(self.rng, cold_ids)
         cold = self.backend.fit_gmm(points[cold_ids], alive[cold_ids], n, rng=cold_rng, **options)
-        fields = {}
-        for name in ("weights", "means", "covariances", "mean_log_likelihood", "converged"):
-            merged = getattr(previous, name).clone()
-            merged[warm_ids] = getattr(hot, name)
-            merged[cold_ids] = getattr(cold, name)
-            fields[name] = merged
-        return GaussianMixtureFit(n_iter=max(hot.n_iter, cold.n_iter), **fields)
+        return _merge_fits(previous, {warm_ids: hot, cold_ids: cold})
 
     def observe(
         self,
         commander: tuple[torch.Tensor, torch.Tensor],
         adversary: tuple[torch.Tensor, torch.Tensor],
         time_left: torch.Tensor,
+        only: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        """(B, D) float32 observations of both sides from (state, alive) pairs."""
-        own = self.summarise("commander", *commander)
-        other = self.summarise("adversary", *adversary)
+        """(B, D) float32 observations of both sides from (state, alive) pairs.
+
+        `only`: environments to refit (after a partial reset); the others keep their fit.
+        """
+        own = self.summarise("commander", *commander, only=only)
+        other = self.summarise("adversary", *adversary, only=only)
         self._warm[:] = True
         views = {"commander": (own, other), "adversary": (other, own)}
         return {side: self._vector(a, b, time_left) for side, (a, b) in views.items()}
@@ -173,6 +194,19 @@ class SwarmObserver:
         vector = torch.cat(parts, dim=1).to(torch.float32)
         vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
         return torch.maximum(torch.minimum(vector, self.high), self.low)
+
+
+def _merge_fits(
+    base: GaussianMixtureFit, parts: dict[torch.Tensor, GaussianMixtureFit]
+) -> GaussianMixtureFit:
+    """`base` with the rows of each `env_ids -> fit` part replaced."""
+    fields = {}
+    for name in ("weights", "means", "covariances", "mean_log_likelihood", "converged"):
+        merged = getattr(base, name).clone()
+        for env_ids, fit in parts.items():
+            merged[env_ids] = getattr(fit, name)
+        fields[name] = merged
+    return GaussianMixtureFit(n_iter=max(fit.n_iter for fit in parts.values()), **fields)
 
 
 class _SubsetRandom:

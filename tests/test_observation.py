@@ -111,3 +111,20 @@ def test_sklearn_backend_gives_the_same_layout_and_close_values():
     centre_a = (a[:, 36:39, None] * a[:, :18].view(3, 3, 6)[..., :2]).sum(1)
     centre_b = (b[:, 36:39, None] * b[:, :18].view(3, 3, 6)[..., :2]).sum(1)
     torch.testing.assert_close(centre_a, centre_b, atol=1e-4, rtol=0)
+
+
+def test_partial_reset_refits_only_the_reset_environments():
+    def stepped():
+        engine = SwarmEngagement("paper_s1", num_envs=3, seed=4)
+        engine.observe()
+        engine.step(torch.zeros(3, engine.action_size))
+        engine.reset(env_ids=[1])
+        return engine
+
+    full, partial = stepped(), stepped()
+    before = partial.last_observations["commander"].clone()
+    everything = full.observe()["commander"]
+    some = partial.observe(env_ids=[1])["commander"]
+    torch.testing.assert_close(some[1], everything[1])  # the reset env: same cold fit
+    torch.testing.assert_close(some[[0, 2]], before[[0, 2]])  # the others: reused as they were
+    assert_in_bounds(partial, partial.last_observations)

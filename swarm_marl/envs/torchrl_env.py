@@ -77,14 +77,16 @@ class SwarmTorchRLEnv(EnvBase):
         self._seeded = True
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
+        partial = None
         if tensordict is not None and "_reset" in tensordict:
             mask = tensordict.get("_reset").reshape(self.batch_size[0], -1).any(-1)
             self.engine.reset(env_ids=mask)
+            partial = mask
         elif not self._seeded:
             self.engine.reset()
         self._seeded = False  # a freshly seeded batch is reset already; use it as it is
         self.engine.last_decoded = {}
-        observations = self.engine.observe()
+        observations = self.engine.observe(env_ids=partial)
         done = torch.zeros(self.batch_size[0], 1, dtype=torch.bool, device=self.device)
         return self._output(observations, done, done)
 
