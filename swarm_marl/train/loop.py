@@ -22,7 +22,6 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
-from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.train import builders
@@ -437,4 +436,4 @@ def _write_gifs(run_dir: Path, gifs: dict[str, list] | None, frames: int) -> Non
         write_video(shots, run_dir / "episodes" / f"{frames:08d}_{name}.gif")
 
 
-__all__ = ["ConfigError", "TrainResult", "evaluate", "plot_reward_curve", "read_metrics", "train"]
+__all__ = ["TrainResult", "evaluate", "plot_reward_curve", "read_metrics", "train"]
