@@ -9,6 +9,7 @@ Ctrl-C saves a checkpoint before leaving; `resume=True` continues from it.
 from __future__ import annotations
 
 import csv
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -254,10 +255,18 @@ def train(
     try:
         with progress:
             while frames < config.total_frames:
+                env_factory = functools.partial(
+                    builders.make_env,
+                    curriculum.stage,
+                    agent.collector.num_envs,
+                    config.device,
+                    config.seed + frames,
+                )
                 collector = builders.make_collector(
                     agent,
                     env,
                     policy,
+                    make_env_fn=env_factory,
                     total_frames=config.total_frames - frames,
                     init_random_frames=max(0, agent.collector.init_random_frames - frames),
                 )
@@ -397,8 +406,9 @@ class EpisodeReturns:
         self.running: torch.Tensor | None = None
 
     def update(self, batch) -> dict[str, float]:
-        reward = batch["next", "commander", "reward"].reshape(batch.shape[0], batch.shape[1])
-        done = batch["next", "done"].reshape(batch.shape[0], batch.shape[1])
+        batch = batch.reshape(-1, batch.shape[-1])  # (envs [x collectors], time)
+        reward = batch["next", "commander", "reward"].reshape(batch.shape)
+        done = batch["next", "done"].reshape(batch.shape)
         if self.running is None or self.running.shape[0] != reward.shape[0]:
             self.running = torch.zeros(reward.shape[0])
         finished = []

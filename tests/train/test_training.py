@@ -167,3 +167,13 @@ def test_critic_loss_decreases_on_a_fixed_buffer():
             updater.step()
         losses.append(values["loss_qvalue"].item())
     assert sum(losses[-10:]) / 10 < 0.5 * sum(losses[:10]) / 10
+
+
+def test_multi_process_collector_option(tmp_path):
+    overrides = [a for a in TINY if a != "--set"] + [
+        "total_frames=256",
+        "agent.collector.backend=process",
+        "agent.collector.num_collectors=2",
+    ]
+    result = train(load_run_config("quick", "td3_small", overrides), tmp_path / "proc")
+    assert result.frames >= 256 and not result.interrupted
