@@ -20,9 +20,13 @@ def build_engine(
     config_keys: Mapping[str, Any],
     num_envs: int = 1,
     device: str = "cpu",
-    seed: int | None = 0,
+    seed: int | None = None,
 ) -> SwarmEngagement:
-    """The engine behind a view, from the views' shared keyword arguments."""
+    """The engine behind a view, from the views' shared keyword arguments.
+
+    `seed=None` starts from OS entropy, so unseeded episodes differ between runs (as in
+    Gymnasium); `reset(seed=...)` makes them reproducible.
+    """
     return SwarmEngagement(
         scenario,
         num_envs=num_envs,

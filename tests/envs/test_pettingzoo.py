@@ -266,3 +266,10 @@ class TestBadInput:
         env = self.fresh()
         env.step({"commander_0": [0.0] * 21})
         env.step({"commander_0": np.zeros(21, np.float64)})
+
+
+def test_unseeded_episodes_differ_seeded_ones_repeat():
+    a, b = swarm_engagement_v0.parallel_env(), swarm_engagement_v0.parallel_env()
+    first_a, first_b = a.reset()[0]["commander_0"], b.reset()[0]["commander_0"]
+    assert not np.array_equal(first_a, first_b)
+    assert np.array_equal(a.reset(seed=3)[0]["commander_0"], b.reset(seed=3)[0]["commander_0"])
