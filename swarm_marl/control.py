@@ -26,6 +26,9 @@ from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import get_backend
 
 
+VELOCITY_WEIGHT = 0.1  # see GroupController.features
+
+
 @dataclass
 class DecodedAction:
     controls: torch.Tensor  # (B, N, 2) sampled [u_v, u_ω] (zero for dead units)
@@ -77,7 +80,9 @@ class GroupController:
             return positions
         v_max = self.config.dynamics.v_max
         velocity = torch.stack([torch.cos(state[..., 2]), torch.sin(state[..., 2])], -1)
-        return torch.cat([positions, velocity * (state[..., 3:4] / v_max) * 0.1], dim=-1)
+        # Velocities (as a fraction of v_max) weigh a tenth of the normalised positions, so
+        # they split co-located units flying apart without overriding where units are.
+        return torch.cat([positions, velocity * (state[..., 3:4] / v_max) * VELOCITY_WEIGHT], -1)
 
     def decode(
         self, action: torch.Tensor, state: torch.Tensor, alive: torch.Tensor, rng: BatchRandom
