@@ -25,7 +25,6 @@ from swarm_marl.config import ScenarioConfig
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import get_backend
 
-
 VELOCITY_WEIGHT = 0.1  # see GroupController.features
 
 
