@@ -64,14 +64,19 @@ def _figures_table(title: str, rows: dict[str, dict[str, float]]) -> Table:
     return table
 
 
-def _play(args: argparse.Namespace) -> int:
-    engine = SwarmEngagement(
+def _engine(args: argparse.Namespace, num_envs: int) -> SwarmEngagement:
+    """The engine a play / eval / render command asks for (scenario, seed, overrides)."""
+    return SwarmEngagement(
         args.scenario,
-        num_envs=args.episodes,
+        num_envs=num_envs,
         seed=args.seed,
         overrides=args.set,
         adversary_strategy=args.adversary,
     )
+
+
+def _play(args: argparse.Namespace) -> int:
+    engine = _engine(args, args.episodes)
     commander, per_unit = resolve_commander(args.commander, args.seed)
     frames: list | None = [] if args.gif else None
     start = time.perf_counter()
@@ -139,13 +144,7 @@ def _eval(args: argparse.Namespace) -> int:
     rows = {}
     names = [args.checkpoint] + (list(COMMANDERS) if args.baselines else [])
     for name in names:
-        engine = SwarmEngagement(
-            args.scenario,
-            num_envs=args.episodes,
-            seed=args.seed,
-            overrides=args.set,
-            adversary_strategy=args.adversary,
-        )
+        engine = _engine(args, args.episodes)
         policy = commander if name == args.checkpoint else COMMANDERS[name](seed=args.seed)
         label = "checkpoint" if name == args.checkpoint else name
         rows[label] = play_episodes(engine, policy).summary()
@@ -172,13 +171,7 @@ def _render(args: argparse.Namespace) -> int:
     from swarm_marl.envs.render import write_video
 
     commander, per_unit = resolve_commander(args.checkpoint, args.seed)
-    engine = SwarmEngagement(
-        args.scenario,
-        num_envs=1,
-        seed=args.seed,
-        overrides=args.set,
-        adversary_strategy=args.adversary,
-    )
+    engine = _engine(args, 1)
     frames: list = []
     summary = play_episodes(engine, commander, per_unit=per_unit, frames=frames).summary()
     path = write_video(frames, args.out)

@@ -16,23 +16,19 @@ from pettingzoo.test import (
 import swarm_marl
 from swarm_marl import swarm_engagement_v0
 from swarm_marl.config import ConfigError
-from swarm_marl.paths import available_names
-
-SCENARIOS = available_names("envs")
-MODES = [None, "external"]
-MODE_IDS = ["scripted", "external"]
+from tests.envs.cases import both_adversary_modes, every_scenario
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_parallel_api(scenario, adversary):
     parallel_api_test(
         swarm_engagement_v0.parallel_env(scenario=scenario, adversary=adversary), num_cycles=200
     )
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_parallel_seed(scenario, adversary):
     parallel_seed_test(
         lambda: swarm_engagement_v0.parallel_env(scenario=scenario, adversary=adversary),
@@ -40,8 +36,8 @@ def test_parallel_seed(scenario, adversary):
     )
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_aec_api(scenario, adversary):
     api_test(swarm_engagement_v0.env(scenario=scenario, adversary=adversary), num_cycles=100)
 
@@ -50,15 +46,15 @@ def test_max_cycles():
     max_cycles_test(swarm_engagement_v0)
 
 
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@every_scenario
 def test_render(scenario):
     render_test(
         lambda render_mode=None: swarm_engagement_v0.env(scenario=scenario, render_mode=render_mode)
     )
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_state(scenario, adversary):
     state_test(
         swarm_engagement_v0.env(scenario=scenario, adversary=adversary),
@@ -94,8 +90,8 @@ def assert_same(a, b):
         assert a == b
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_whole_episode_is_identical_for_the_same_seed(scenario, adversary):
     make = lambda: swarm_engagement_v0.parallel_env(scenario=scenario, adversary=adversary)  # noqa: E731
     first, second = play_episode(make(), 11, 5), play_episode(make(), 11, 5)
@@ -105,8 +101,8 @@ def test_whole_episode_is_identical_for_the_same_seed(scenario, adversary):
     assert not np.array_equal(first[0][0]["commander_0"], other[0][0]["commander_0"])
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_observations_inside_their_spaces_at_every_step(scenario, adversary):
     env = swarm_engagement_v0.parallel_env(scenario=scenario, adversary=adversary)
     for step in play_episode(env, 3, 3):

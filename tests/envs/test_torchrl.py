@@ -1,22 +1,17 @@
 """Native batched TorchRL env and the PettingZooWrapper route: specs, resets, seeds."""
 
 import numpy as np
-import pytest
 import torch
 from torchrl.envs import PettingZooWrapper
 from torchrl.envs.utils import check_env_specs
 
 import swarm_marl
 from swarm_marl import make_torchrl_env, swarm_engagement_v0
-from swarm_marl.paths import available_names
-
-SCENARIOS = available_names("envs")
-MODES = [None, "external"]
-MODE_IDS = ["scripted", "external"]
+from tests.envs.cases import both_adversary_modes, every_scenario
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_native_env_passes_check_env_specs(scenario, adversary):
     env = make_torchrl_env(scenario=scenario, num_envs=3, adversary=adversary)
     check_env_specs(env, seed=0)
@@ -25,8 +20,8 @@ def test_native_env_passes_check_env_specs(scenario, adversary):
     assert (("adversary", "action") in env.full_action_spec.keys(True)) == (adversary is not None)
 
 
-@pytest.mark.parametrize("adversary", MODES, ids=MODE_IDS)
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@both_adversary_modes
+@every_scenario
 def test_pettingzoo_wrapper_route_passes_check_env_specs(scenario, adversary):
     env = PettingZooWrapper(
         swarm_engagement_v0.parallel_env(scenario=scenario, adversary=adversary), use_mask=True
