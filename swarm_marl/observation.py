@@ -4,8 +4,14 @@ Layout of one side's vector (own swarm first, then the other swarm):
 
 * paper part, 2 × 6K numbers (K = `observation.n_components`, 3 by default → 36):
   per swarm, per component `[μx, μy, σxx, σxy, σyx, σyy]`;
-* extended part (`layout: extended`, the default), 2K + 3 more: per swarm the K mixture
-  weights, then own alive fraction, other alive fraction, fraction of time left.
+* extended part (`layout: extended`, the default), 8K + 3 more: per swarm the K mixture
+  weights, then own alive fraction, other alive fraction, fraction of time left, then
+  per swarm, per component, the responsibility-weighted mean motion
+  `[v cos θ / v_max, v sin θ / v_max, ω / ω_max]` (0 for an empty component).
+
+The motion part is not in the paper: with second-order controls (the action sets
+accelerations) a policy that sees positions only cannot tell where its groups are
+heading or how fast they turn.
 
 Positions are divided by the map width (x) and height (y), so the map spans
 [-0.5, 0.5]²; covariances are those of the normalised positions. Components are in
@@ -24,15 +30,17 @@ import numpy as np
 import torch
 
 from swarm_marl.config import ScenarioConfig
+from swarm_marl.core.dynamics import OMEGA, THETA, V
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import GaussianMixtureFit, get_backend
+from swarm_marl.stats.mixture import responsibilities
 
 
 def observation_size(config: ScenarioConfig) -> int:
     """Length of one side's observation vector."""
     k = config.observation.n_components
     paper = 2 * 6 * k
-    return paper if config.observation.layout == "paper" else paper + 2 * k + 3
+    return paper if config.observation.layout == "paper" else paper + 8 * k + 3
 
 
 def position_scale(config: ScenarioConfig) -> tuple[float, float]:
@@ -58,8 +66,8 @@ def observation_bounds(config: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
     low = low_component * (2 * k)
     high = high_component * (2 * k)
     if config.observation.layout == "extended":
-        low += [0.0] * (2 * k + 3)
-        high += [1.0] * (2 * k + 3)
+        low += [0.0] * (2 * k + 3) + [-1.0] * (6 * k)
+        high += [1.0] * (2 * k + 3) + [1.0] * (6 * k)
     return np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
 
 
@@ -69,6 +77,7 @@ class SwarmSummary:
 
     fit: GaussianMixtureFit
     alive_fraction: torch.Tensor  # (B,)
+    motion: torch.Tensor  # (B, K, 3) mean [vx / v_max, vy / v_max, ω / ω_max] per component
 
     def flat(self) -> torch.Tensor:
         """(B, 6K) `[μx, μy, σxx, σxy, σyx, σyy]` per component."""
@@ -135,9 +144,25 @@ class SwarmObserver:
             fit = self.backend.fit_gmm(points, alive, cfg.n_components, rng=self.rng, **options)
         self._previous[side] = fit
         alive_fraction = alive.float().mean(1)
-        summary = SwarmSummary(fit=fit, alive_fraction=alive_fraction)
+        motion = self._motion(fit, points, state, alive)
+        summary = SwarmSummary(fit=fit, alive_fraction=alive_fraction, motion=motion)
         self.latest[side] = summary
         return summary
+
+    def _motion(self, fit, points, state, alive) -> torch.Tensor:
+        """(B, K, 3) responsibility-weighted mean motion of each component."""
+        resp = fit.responsibilities
+        if resp is None:
+            resp = responsibilities(fit, points, alive)
+        limits = self.config.dynamics
+        speed = state[..., V] / limits.v_max
+        heading = state[..., THETA]
+        unit_motion = torch.stack(
+            [speed * torch.cos(heading), speed * torch.sin(heading), state[..., OMEGA]], -1
+        ) * state.new_tensor([1.0, 1.0, 1.0 / limits.omega_max])
+        mass = resp.sum(1)[..., None]  # (B, K, 1)
+        total = resp.transpose(1, 2) @ unit_motion  # (B, K, 3)
+        return torch.where(mass > 0, total / mass.clamp_min(1e-12), 0.0)
 
     def _refit_some(self, points, alive, previous, env_ids, options) -> GaussianMixtureFit:
         """Cold-fit `env_ids` and merge them into `previous` (other rows unchanged)."""
@@ -190,6 +215,8 @@ class SwarmObserver:
                 own.alive_fraction[:, None],
                 other.alive_fraction[:, None],
                 time_left[:, None],
+                own.motion.flatten(1),
+                other.motion.flatten(1),
             ]
         vector = torch.cat(parts, dim=1).to(torch.float32)
         vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
@@ -201,7 +228,11 @@ def _merge_fits(
 ) -> GaussianMixtureFit:
     """`base` with the rows of each `env_ids -> fit` part replaced."""
     fields = {}
-    for name in ("weights", "means", "covariances", "mean_log_likelihood", "converged"):
+    names = ["weights", "means", "covariances", "mean_log_likelihood", "converged"]
+    pieces = [base, *parts.values()]
+    if all(fit.responsibilities is not None for fit in pieces):
+        names.append("responsibilities")
+    for name in names:
         merged = getattr(base, name).clone()
         for env_ids, fit in parts.items():
             merged[env_ids] = getattr(fit, name)

@@ -40,7 +40,7 @@ def test_observations_stay_finite_and_in_bounds_over_episodes(scenario):
 def test_sizes_of_both_layouts():
     extended = SwarmEngagement("paper_s1", seed=0)
     paper = SwarmEngagement("paper_s1", seed=0, overrides=["observation.layout=paper"])
-    assert extended.observation_size == 45 == observation_size(extended.config)
+    assert extended.observation_size == 63 == observation_size(extended.config)
     assert paper.observation_size == 36
     torch.testing.assert_close(
         paper.observe()["commander"], extended.observe()["commander"][:, :36]
@@ -57,7 +57,44 @@ def test_paper_layout_is_own_swarm_then_other():
     assert commander[0] < 0 < commander[18]
     # extended: weights sum to one, alive fractions, full time left
     assert commander[36:39].sum().item() == pytest.approx(1.0, abs=1e-5)
-    assert commander[42:].tolist() == pytest.approx([1.0, 1.0, 1.0])
+    assert commander[42:45].tolist() == pytest.approx([1.0, 1.0, 1.0])
+    # motion: own components then the other's, mirrored for the adversary
+    torch.testing.assert_close(commander[45:54], adversary[54:63])
+    torch.testing.assert_close(commander[54:63], adversary[45:54])
+
+
+def test_motion_is_the_responsibility_weighted_velocity():
+    engine = SwarmEngagement("paper_s1", seed=0, overrides=["observation.n_components=1"])
+    engine.commander_state[..., 4] = 0.3  # turning
+    obs = engine.observe()["commander"][0]
+    state = engine.commander_state[0]
+    speed = state[:, 3] / engine.config.dynamics.v_max
+    expected = torch.stack(
+        [
+            (speed * torch.cos(state[:, 2])).mean(),
+            (speed * torch.sin(state[:, 2])).mean(),
+            torch.tensor(0.3 / engine.config.dynamics.omega_max),
+        ]
+    )
+    # one component holds every unit: the motion is the swarm's mean velocity
+    motion = obs[2 * 6 + 2 + 3 :][:3]
+    torch.testing.assert_close(motion, expected, atol=1e-5, rtol=0)
+    # attackers fly west at about 150 m/s
+    assert obs[2 * 6 + 2 + 3 + 3].item() == pytest.approx(-0.5, abs=0.05)
+
+
+def test_motion_ignores_dead_units():
+    engine = SwarmEngagement("paper_s1", seed=0)
+    before = engine.observe()["commander"][0]
+    engine = SwarmEngagement("paper_s1", seed=0)
+    engine.commander_alive[0, -1] = False
+    engine.commander_state[0, -1, 2:] = torch.tensor([1.0, 300.0, 0.6])
+    moved = engine.observe()["commander"][0]
+    engine = SwarmEngagement("paper_s1", seed=0)
+    engine.commander_alive[0, -1] = False
+    still = engine.observe()["commander"][0]
+    torch.testing.assert_close(moved, still)
+    assert not torch.equal(before, still)
 
 
 def test_means_are_normalised_positions():
@@ -107,7 +144,11 @@ def test_sklearn_backend_gives_the_same_layout_and_close_values():
     a, b = torch_engine.observe()["commander"], sk_engine.observe()["commander"]
     assert a.shape == b.shape
     # same swarm summary: the alive fractions and the overall centre of mass agree
-    torch.testing.assert_close(a[:, 42:], b[:, 42:])
+    torch.testing.assert_close(a[:, 42:45], b[:, 42:45])
+    # ... so does the weighted sum of the per-component motion (the swarm's mean velocity)
+    motion_a = (a[:, 36:39, None] * a[:, 45:54].view(3, 3, 3)).sum(1)
+    motion_b = (b[:, 36:39, None] * b[:, 45:54].view(3, 3, 3)).sum(1)
+    torch.testing.assert_close(motion_a, motion_b, atol=1e-4, rtol=0)
     centre_a = (a[:, 36:39, None] * a[:, :18].view(3, 3, 6)[..., :2]).sum(1)
     centre_b = (b[:, 36:39, None] * b[:, :18].view(3, 3, 6)[..., :2]).sum(1)
     torch.testing.assert_close(centre_a, centre_b, atol=1e-4, rtol=0)

@@ -164,7 +164,8 @@ class ObservationConfig(Section):
     """Gaussian-mixture summary of each swarm (paper Eq. rlstate)."""
 
     layout: Literal["extended", "paper"] = "extended"
-    """`paper`: the 36 numbers; `extended`: those, then weights, alive fractions, time left."""
+    """`paper`: the 36 numbers; `extended`: those, then weights, alive fractions, time left
+    and per-component motion (see `swarm_marl.observation`)."""
     n_components: Annotated[int, Field(ge=1, le=8)] = 3
     tol: PositiveFloat = 0.01
     max_iter: Annotated[int, Field(ge=1, le=1000)] = 100

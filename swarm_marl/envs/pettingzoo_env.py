@@ -9,7 +9,7 @@
 | Agents             | 1 or 2                                                          |
 | Action shape       | (21,)                                                           |
 | Action values      | [-1, 1]                                                         |
-| Observation shape  | (45,) (36 with `observation.layout=paper`)                      |
+| Observation shape  | (63,) (36 with `observation.layout=paper`)                      |
 | Observation values | bounded; see `swarm_marl.observation.observation_bounds`        |
 | State shape        | ((Nc + Na) · 7,)                                                |
 | State values       | [-1.1, 1.1]                                                     |
@@ -27,8 +27,10 @@ Per agent, own swarm first: for each swarm, for each of 3 Gaussian-mixture compo
 `[μx, μy, σxx, σxy, σyx, σyy]` of the unit positions (positions divided by the map
 size, covariances by its square; 36 numbers, the paper's layout), then the 3 mixture
 weights of each swarm, own and other alive fractions, and the fraction of time left
-(9 numbers). Always finite and inside the declared Box, also for swarms with one unit,
-coincident units or none left.
+(9 numbers), then each swarm's motion per component: the responsibility-weighted mean
+`[v cos θ, v sin θ] / v_max` and `ω / ω_max` (18 numbers; the action sets accelerations,
+so a policy needs to see where its groups are heading). Always finite and inside the
+declared Box, also for swarms with one unit, coincident units or none left.
 
 ### Actions
 
@@ -71,7 +73,7 @@ Numeric, same keys every step: `eliminated`, `leaked`, `lost` (episode totals),
 
 ### Version History
 
-* v0: initial release.
+* v0: initial release (the extended observation carries per-component motion).
 """
 
 from __future__ import annotations

@@ -39,6 +39,26 @@ class GaussianMixtureFit:
     mean_log_likelihood: torch.Tensor  # (B,) per alive point, under the returned parameters
     n_iter: int
     converged: torch.Tensor  # (B,) bool
+    responsibilities: torch.Tensor | None = None  # (B, N, K) under the returned parameters
+
+
+def responsibilities(
+    fit: GaussianMixtureFit, points: torch.Tensor, mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """(B, N, K) posterior of each alive point under `fit` (0 for dead points).
+
+    Components with weight 0 get no responsibility; an empty swarm gives all zeros.
+    """
+    mask = as_point_mask(points, mask)
+    alive = mask.to(points.dtype)
+    centre = masked_centre(points, alive)
+    features = point_features((points - centre) * alive[..., None])
+    enabled = fit.weights > 0
+    coefficients = _log_density_coefficients(
+        fit.weights, fit.means - centre, fit.covariances, enabled
+    )
+    resp, _ = _e_step(features, alive, coefficients)
+    return torch.nan_to_num(resp, nan=0.0)  # rows with no enabled component (empty swarm)
 
 
 def point_features(x: torch.Tensor) -> torch.Tensor:
@@ -174,7 +194,8 @@ def fit_gmm(
         converged[todo[done]] = True
         todo = todo[~done]
 
-    _, mean_ll = _e_step(features, alive, _log_density_coefficients(weights, means, cov, enabled))
+    coefficients = _log_density_coefficients(weights, means, cov, enabled)
+    resp, mean_ll = _e_step(features, alive, coefficients)
     mean_ll = torch.where(count > 0, mean_ll, 0.0)
     return canonical_fit(
         points,
@@ -188,6 +209,7 @@ def fit_gmm(
         mean_ll,
         n_iter,
         converged,
+        torch.nan_to_num(resp, nan=0.0),
     )
 
 
@@ -203,8 +225,12 @@ def canonical_fit(
     mean_ll: torch.Tensor,
     n_iter: int,
     converged: torch.Tensor,
+    resp: torch.Tensor | None = None,
 ) -> GaussianMixtureFit:
-    """Fill empty components with the documented encoding and sort by mean x."""
+    """Fill empty components with the documented encoding and sort by mean x.
+
+    `resp` (B, N, K), if given, is reordered with the components.
+    """
     centroid = (points * alive[..., None]).sum(1) / count.clamp_min(1)[:, None]  # (B, 2)
     eye = torch.eye(2, dtype=points.dtype, device=points.device) * reg_covar
     weights = torch.where(enabled, weights, 0.0)
@@ -221,4 +247,10 @@ def canonical_fit(
         mean_log_likelihood=mean_ll,
         n_iter=n_iter,
         converged=converged,
+        responsibilities=None if resp is None else torch.gather(resp, 2, _resp_order(order, resp)),
     )
+
+
+def _resp_order(order: torch.Tensor, resp: torch.Tensor) -> torch.Tensor:
+    """(B, K) component order → (B, N, K) gather index over `resp`'s last axis."""
+    return order[:, None, :].expand(-1, resp.shape[1], -1)

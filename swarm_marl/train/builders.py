@@ -19,6 +19,7 @@ from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
 from swarm_marl.config import ScenarioConfig, load_scenario
+from swarm_marl.observation import observation_size
 from swarm_marl.train.config import AgentConfig, StageConfig
 from swarm_marl.train.mixture import ScenarioMixtureEnv
 
@@ -32,15 +33,15 @@ class ObservationEncoder(nn.Module):
 
     Means (normalised positions in about [-0.6, 0.6]) are doubled; covariance entries
     (variances of order 1e-4) become signed square roots (a standard-deviation scale)
-    times 4; weights, fractions and time are kept. No learned statistics, so nothing to
-    fit before training and nothing to get out of date between curriculum stages.
+    times 4; weights, fractions, time and motion (already in [-1, 1]) are kept. No
+    learned statistics, so nothing to fit before training and nothing to get out of date
+    between curriculum stages.
     """
 
     def __init__(self, config: ScenarioConfig) -> None:
         super().__init__()
         k = config.observation.n_components
-        paper = 2 * 6 * k
-        size = paper if config.observation.layout == "paper" else paper + 2 * k + 3
+        size = observation_size(config)
         is_cov = torch.zeros(size, dtype=torch.bool)
         scale = torch.ones(size)
         for block in range(2 * k):

@@ -160,7 +160,7 @@ def test_spaces_are_memoised_float32_boxes():
         assert env.observation_space(agent) is env.observation_space(agent)
         assert env.action_space(agent) is env.action_space(agent)
         assert env.action_space(agent).dtype == np.float32
-        assert env.observation_space(agent).shape == (45,)
+        assert env.observation_space(agent).shape == (63,)
     with pytest.raises(KeyError, match="unknown agent 'commander_1'"):
         env.action_space("commander_1")
 
@@ -245,7 +245,7 @@ class TestBadInput:
             env.step(actions)
         np.testing.assert_array_equal(env.state(), before)
         obs, *_ = env.step({"commander_0": np.zeros(21, np.float32)})
-        assert obs["commander_0"].shape == (45,)
+        assert obs["commander_0"].shape == (63,)
 
     def test_adversary_errors_name_the_adversary(self):
         env = self.fresh(adversary="external")
