@@ -98,11 +98,15 @@ class HeuristicCommander:
             )
         count = valid.sum(1).clamp(1, groups_max)
 
-        # Predict the decoder's groups: our own k-means on positions, west to east.
-        positions = engine.commander_state[..., :2] / scale
+        # Predict the decoder's groups: the same k-means features and warm start (exact
+        # where the decoder warm-starts; a cold k-means++ of our own elsewhere).
+        controller = engine.group_controller
+        features = controller.features(engine.commander_state)
         alive = engine.commander_alive
-        clusters = kmeans(positions, count, alive, seed=self.seed)
-        slot_of_cluster = self._west_to_east(clusters.centroids, count)
+        k = torch.minimum(count, alive.sum(1).clamp_min(1))
+        init, warm = controller.warm_start("commander", k, features.shape[-1])
+        clusters = kmeans(features, k, alive, init=init, warm=warm, seed=self.seed)
+        slot_of_cluster = self._west_to_east(clusters.centroids, k)
         slot = torch.gather(slot_of_cluster, 1, clusters.labels)  # (B, N)
         group_state = _group_means(engine.commander_state, alive, slot, groups_max)
 

@@ -6,9 +6,11 @@ Finite values outside [-1, 1] are clipped.
 * `a[0]` → group count: [-1, 1] split into G equal bins, bin j means j + 1 groups;
 * slot g (`a[1+4g : 5+4g]`) = `[μ_v, μ_ω, σ²_v, σ²_ω]`: means scale to the control bounds
   (`a · u_max`), variances map [-1, 1] → [0, std_max²];
-* k-means (seeded k-means++ in canonical point order, tolerance `action.tol`) splits the
-  alive units into `min(group count, alive)` groups on their normalised positions
-  (optionally also velocity vectors);
+* k-means (tolerance `action.tol`) splits the alive units into `min(group count, alive)`
+  groups on their normalised positions (optionally also velocity vectors); it starts
+  from the previous step's groups when the group count is unchanged (fewer iterations,
+  and groups that persist between steps), otherwise from seeded k-means++ (which picks
+  by position, not unit index);
 * groups take slots in order of their centroid's x (slot 0 = westernmost group), so the
   assignment is deterministic and does not depend on unit indices; unused slots are
   ignored (as in the paper);
@@ -66,6 +68,29 @@ class GroupController:
         self.control_bound = torch.tensor([limits.u_v_max, limits.u_omega_max], device=device)
         self.variance_max = torch.tensor(config.action.std_max, device=device) ** 2
         self.position_scale = torch.tensor([config.map.width, config.map.height], device=device)
+        # per side: the last decode's centroids (B, k_max, D) and group counts (B,)
+        self._memory: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}
+
+    def forget(self, env_ids: torch.Tensor) -> None:
+        """Drop the warm start of `env_ids` (after a reset their next decode is cold)."""
+        for _, counts in self._memory.values():
+            counts[env_ids] = 0
+
+    def warm_start(
+        self, side: str | None, k: torch.Tensor, dim: int
+    ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
+        """(init, warm) for k-means from `side`'s previous decode, or (None, None)."""
+        if side is None or side not in self._memory:
+            return None, None
+        centroids, counts = self._memory[side]
+        warm = counts == k
+        if not bool(warm.any()):
+            return None, None
+        k_max = int(k.max())
+        init = centroids.new_zeros(len(k), k_max, dim)
+        width = min(k_max, centroids.shape[1])
+        init[:, :width] = centroids[:, :width]
+        return init, warm
 
     def group_count(self, action: torch.Tensor) -> torch.Tensor:
         """(B,) requested group count from a clipped action's first entry."""
@@ -84,9 +109,17 @@ class GroupController:
         return torch.cat([positions, velocity * (state[..., 3:4] / v_max) * VELOCITY_WEIGHT], -1)
 
     def decode(
-        self, action: torch.Tensor, state: torch.Tensor, alive: torch.Tensor, rng: BatchRandom
+        self,
+        action: torch.Tensor,
+        state: torch.Tensor,
+        alive: torch.Tensor,
+        rng: BatchRandom,
+        side: str | None = None,
     ) -> DecodedAction:
-        """(B, 1+4G) clipped action, (B, N, 5) state, (B, N) alive → per-unit controls."""
+        """(B, 1+4G) clipped action, (B, N, 5) state, (B, N) alive → per-unit controls.
+
+        `side` names whose groups these are: its previous decode warm-starts k-means.
+        """
         num_envs, num_units = alive.shape
         requested = self.group_count(action)
         alive_count = alive.sum(1)
@@ -96,9 +129,13 @@ class GroupController:
         stds = torch.sqrt((params[..., 2:] + 1.0) * 0.5 * self.variance_max)
 
         cfg = self.config.action
+        features = self.features(state)
+        init, warm = self.warm_start(side, k, features.shape[-1])
         clusters = self.backend.kmeans(
-            self.features(state), k, alive, tol=cfg.tol, max_iter=cfg.max_iter, rng=rng
+            features, k, alive, init=init, warm=warm, tol=cfg.tol, max_iter=cfg.max_iter, rng=rng
         )
+        if side is not None:
+            self._memory[side] = (clusters.centroids, k.clone())
         # Slot of a cluster = rank of its centroid x among the env's k clusters.
         cluster = torch.arange(clusters.centroids.shape[1], device=self.device)
         key = torch.where(cluster[None, :] < k[:, None], clusters.centroids[..., 0], torch.inf)

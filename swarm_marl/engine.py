@@ -215,6 +215,7 @@ class SwarmEngagement:
         for total in self.episode_totals.values():
             total[ids] = 0
         self.observer.reset(ids)
+        self.group_controller.forget(ids)
         if self.strategy is not None:
             self.strategy.reset(ids, self.adversary_view(), self.adversary_rng)
 
@@ -357,7 +358,7 @@ class SwarmEngagement:
             if side == "commander"
             else (self.adversary_state, self.adversary_alive, self.adversary_rng)
         )
-        return self.group_controller.decode(action, state, alive, rng)
+        return self.group_controller.decode(action, state, alive, rng, side=side)
 
     def step(
         self, commander_action: torch.Tensor, adversary_action: torch.Tensor | None = None
@@ -370,6 +371,8 @@ class SwarmEngagement:
         """
         if self.external_adversary and adversary_action is None:
             raise ValueError("adversary is external: pass adversary_action to step")
+        if self.external_adversary:  # check both actions before anything changes
+            check_action("adversary", adversary_action, self.num_envs, self.action_size)
         decoded = {"commander": self.decode("commander", commander_action)}
         if self.external_adversary:
             decoded["adversary"] = self.decode("adversary", adversary_action)

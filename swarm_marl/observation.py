@@ -167,7 +167,7 @@ class SwarmObserver:
     def _refit_some(self, points, alive, previous, env_ids, options) -> GaussianMixtureFit:
         """Cold-fit `env_ids` and merge them into `previous` (other rows unchanged)."""
         n = self.config.observation.n_components
-        rng = _SubsetRandom(self.rng, env_ids)
+        rng = self.rng.subset(env_ids)
         fresh = self.backend.fit_gmm(points[env_ids], alive[env_ids], n, rng=rng, **options)
         return _merge_fits(previous, {env_ids: fresh})
 
@@ -185,7 +185,7 @@ class SwarmObserver:
         )
         hot_options = {**options, "max_iter": self.config.observation.warm_max_iter}
         hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **hot_options)
-        cold_rng = _SubsetRandom(self.rng, cold_ids)
+        cold_rng = self.rng.subset(cold_ids)
         cold = self.backend.fit_gmm(points[cold_ids], alive[cold_ids], n, rng=cold_rng, **options)
         return _merge_fits(previous, {warm_ids: hot, cold_ids: cold})
 
@@ -238,16 +238,3 @@ def _merge_fits(
             merged[env_ids] = getattr(fit, name)
         fields[name] = merged
     return GaussianMixtureFit(n_iter=max(fit.n_iter for fit in parts.values()), **fields)
-
-
-class _SubsetRandom:
-    """A view of some environments' streams of a BatchRandom (for a sub-batch fit)."""
-
-    def __init__(self, rng: BatchRandom, env_ids: torch.Tensor) -> None:
-        self.rng, self.env_ids = rng, env_ids
-
-    def uniform(self, shape):
-        return self.rng.uniform(shape, self.env_ids)
-
-    def bits(self, shape):
-        return self.rng.bits(shape, self.env_ids)

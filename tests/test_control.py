@@ -163,3 +163,31 @@ def test_velocity_features_option():
     decoded = engine.decode("commander", torch.ones(1, 21))
     assert decoded.group_count.item() == 5
     assert isinstance(engine.commander_rng, BatchRandom)
+
+
+def test_groups_persist_between_steps_and_a_reset_forgets_them():
+    engine = two_blob_engine(units=300, num_envs=2, seed=3)
+    action = action_for(engine, 2, [(0.0, 0.0, 1.0, 0.01)] * 2)
+    first = engine.decode("commander", action)
+    controller = engine.group_controller
+    _, warm = controller.warm_start("commander", first.group_count, 2)
+    assert warm.all()
+    # same state, warm start from the last groups: the same groups, found at once
+    again = engine.decode("commander", action)
+    assert torch.equal(first.slots, again.slots)
+    engine.reset(env_ids=[1])
+    _, warm = controller.warm_start("commander", first.group_count, 2)
+    assert warm.tolist() == [True, False]
+    # another group count starts cold
+    assert controller.warm_start("commander", torch.tensor([3, 3]), 2) == (None, None)
+
+
+def test_a_bad_adversary_action_leaves_the_commander_groups_alone():
+    scenario = duel_scenario()
+    engine = SwarmEngagement(scenario, num_envs=1, seed=0, adversary_strategy="external")
+    action = action_for(engine, 2, [(0.0, 0.0, 1.0, 0.01)] * 2)
+    engine.step(action, action)
+    before = engine.group_controller._memory["commander"][0].clone()
+    with pytest.raises(ValueError, match="adversary"):
+        engine.step(action, torch.full_like(action, float("nan")))
+    assert torch.equal(engine.group_controller._memory["commander"][0], before)

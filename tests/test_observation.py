@@ -135,7 +135,11 @@ def test_warm_start_keeps_consecutive_observations_consistent():
     # EM stopped at tol=0.01 nats; continuing may move it a little, never to a worse fit
     assert (warm_fit.mean_log_likelihood >= cold_fit.mean_log_likelihood - 1e-3).all()
     assert warm_fit.n_iter <= 10
-    np.testing.assert_allclose(first.numpy(), again.numpy(), atol=0.05)
+    # the components barely move (compared up to order: near-equal mean x may swap them)
+    gap = (warm_fit.means[:, :, None] - cold_fit.means[:, None, :]).norm(dim=-1)  # (B, K, K)
+    assert (gap.amin(2) < 0.01).all() and (gap.amin(1) < 0.01).all()
+    weights = [w[:, 36:39].sort(dim=1).values.numpy() for w in (first, again)]
+    np.testing.assert_allclose(*weights, atol=0.05)
 
 
 def test_sklearn_backend_gives_the_same_layout_and_close_values():

@@ -18,40 +18,40 @@ from collections.abc import Sequence
 
 import torch
 
-_MASK32 = 0xFFFFFFFF
-_GOLDEN = 0x9E3779B9
+MASK32 = 0xFFFFFFFF
+GOLDEN = 0x9E3779B9
 
 
 def mix32(x: torch.Tensor) -> torch.Tensor:
     """Bijective 32-bit integer hash (`lowbias32`), on int64 tensors holding uint32 values."""
-    x = x & _MASK32
+    x = x & MASK32
     x = x ^ (x >> 16)
-    x = (x * 0x7FEB352D) & _MASK32  # products wrap mod 2**64; the low 32 bits stay exact
+    x = (x * 0x7FEB352D) & MASK32  # products wrap mod 2**64; the low 32 bits stay exact
     x = x ^ (x >> 15)
-    x = (x * 0x846CA68B) & _MASK32
+    x = (x * 0x846CA68B) & MASK32
     return x ^ (x >> 16)
 
 
 def mix32_int(x: int) -> int:
     """`mix32` on a Python int (same values), for cheap seeding without tensor ops."""
-    x &= _MASK32
+    x &= MASK32
     x ^= x >> 16
-    x = (x * 0x7FEB352D) & _MASK32
+    x = (x * 0x7FEB352D) & MASK32
     x ^= x >> 15
-    x = (x * 0x846CA68B) & _MASK32
+    x = (x * 0x846CA68B) & MASK32
     return x ^ (x >> 16)
 
 
 def derive_keys(seed: int, stream_ids: Sequence[int], salt: int = 0) -> list[int]:
     """32-bit keys for streams `stream_ids` from one integer seed (any size of int)."""
-    base = mix32_int((seed & _MASK32) ^ mix32_int((seed >> 32) & _MASK32))
+    base = mix32_int((seed & MASK32) ^ mix32_int((seed >> 32) & MASK32))
     salt_mix = mix32_int(salt)
-    return [mix32_int(mix32_int(base ^ mix32_int(i * _GOLDEN + 1)) ^ salt_mix) for i in stream_ids]
+    return [mix32_int(mix32_int(base ^ mix32_int(i * GOLDEN + 1)) ^ salt_mix) for i in stream_ids]
 
 
 def _hash(keys: torch.Tensor, counters: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
     """uint32 hash of (key, counter, element), broadcasting over the three."""
-    stream = mix32(keys ^ (counters * _GOLDEN + 0x632BE5AB))
+    stream = mix32(keys ^ (counters * GOLDEN + 0x632BE5AB))
     return mix32(stream ^ (elements * 0x85EBCA6B))
 
 
@@ -136,8 +136,32 @@ class BatchRandom:
         """Uniform float32 in the open interval (0, 1)."""
         return _to_unit_interval(self.bits(shape, env_ids))
 
+    def subset(self, env_ids: torch.Tensor) -> RandomSubset:
+        """A view drawing from just the streams of `env_ids` (for a sub-batch)."""
+        return RandomSubset(self, env_ids)
+
     def normal(self, shape: Sequence[int], env_ids: torch.Tensor | None = None) -> torch.Tensor:
         """Standard normal float32 (Box-Muller on two uniform draws)."""
         u = self.uniform((2, *shape), env_ids)
         radius = torch.sqrt(-2.0 * torch.log(u[:, 0]))
         return radius * torch.cos(2.0 * torch.pi * u[:, 1])
+
+
+class RandomSubset:
+    """Some environments' streams of a BatchRandom, with the same draw methods."""
+
+    def __init__(self, rng: BatchRandom, env_ids: torch.Tensor) -> None:
+        self.rng, self.env_ids = rng, env_ids
+        self.num_envs = len(env_ids)
+
+    def uniform(self, shape: Sequence[int]) -> torch.Tensor:
+        return self.rng.uniform(shape, self.env_ids)
+
+    def bits(self, shape: Sequence[int]) -> torch.Tensor:
+        return self.rng.bits(shape, self.env_ids)
+
+    def normal(self, shape: Sequence[int]) -> torch.Tensor:
+        return self.rng.normal(shape, self.env_ids)
+
+    def subset(self, env_ids: torch.Tensor) -> RandomSubset:
+        return RandomSubset(self.rng, self.env_ids[env_ids])

@@ -149,7 +149,6 @@ def fit_gmm(
     if n_components < 1:
         raise ValueError(f"n_components must be >= 1, got {n_components}")
     mask = as_point_mask(points, mask)
-    num_envs = points.shape[0]
     dtype, device = points.dtype, points.device
     alive = mask.to(dtype)
     count = alive.sum(1)  # (B,)
@@ -162,7 +161,8 @@ def fit_gmm(
     if init is None:
         # Like scikit-learn, start from k-means; one Lloyd pass after k-means++ is enough
         # for EM to take over (it gave the same median fit quality in our comparison).
-        clusters = kmeans(x, usable.clamp_min(1), mask, max_iter=1, tol=tol, rng=rng, seed=seed)
+        k = usable.clamp_min(1)
+        clusters = kmeans(points, k, mask, max_iter=1, tol=tol, rng=rng, seed=seed)
         one_hot = torch.nn.functional.one_hot(clusters.labels, n_components).to(dtype)
         weights, means, cov, mass = _m_step(features, one_hot * alive[..., None], reg_covar)
     else:
@@ -175,24 +175,40 @@ def fit_gmm(
         mass = weights * count[:, None]
     enabled = enabled & (mass > 0)
 
-    previous = torch.full((num_envs,), -torch.inf, dtype=dtype, device=device)
+    # Working set of environments still iterating, compacted only when at most half of
+    # it is still active (few copies); members that have converged keep their parameters.
     converged = count == 0  # nothing to fit
-    todo = torch.nonzero(~converged).squeeze(1)
+    work = torch.nonzero(~converged).squeeze(1)
+    params = (weights[work], means[work], cov[work], enabled[work])
+    data = (features[work], alive[work])
+    previous = torch.full((len(work),), -torch.inf, dtype=dtype, device=device)
+    active = torch.ones(len(work), dtype=torch.bool, device=device)
     n_iter = 0
     for n_iter in range(1, max_iter + 1):  # noqa: B007  (n_iter is reported)
-        if todo.numel() == 0:
+        if work.numel() == 0:
             break
-        coefficients = _log_density_coefficients(
-            weights[todo], means[todo], cov[todo], enabled[todo]
+        resp, mean_ll = _e_step(*data, _log_density_coefficients(*params))
+        new_w, new_m, new_c, mass = _m_step(data[0], resp, reg_covar)
+        w, m, c, on = params
+        params = (
+            torch.where(active[:, None], new_w, w),
+            torch.where(active[:, None, None], new_m, m),
+            torch.where(active[:, None, None, None], new_c, c),
+            on & ((mass > 1e-6) | ~active[:, None]),
         )
-        resp, mean_ll = _e_step(features[todo], alive[todo], coefficients)
-        w, m, c, mass = _m_step(features[todo], resp, reg_covar)
-        weights[todo], means[todo], cov[todo] = w, m, c
-        enabled[todo] = enabled[todo] & (mass > 1e-6)
-        done = (mean_ll - previous[todo]).abs() < tol
-        previous[todo] = mean_ll
-        converged[todo[done]] = True
-        todo = todo[~done]
+        finished = (mean_ll - previous).abs() < tol
+        previous = torch.where(active, mean_ll, previous)
+        active = active & ~finished
+        remaining = int(active.sum())
+        if remaining * 2 <= len(work):
+            weights[work], means[work], cov[work], enabled[work] = params
+            converged[work[~active]] = True
+            work, previous = work[active], previous[active]
+            params = tuple(p[active] for p in params)
+            data = tuple(d[active] for d in data)
+            active = active[active]
+    weights[work], means[work], cov[work], enabled[work] = params
+    converged[work[~active]] = True
 
     coefficients = _log_density_coefficients(weights, means, cov, enabled)
     resp, mean_ll = _e_step(features, alive, coefficients)

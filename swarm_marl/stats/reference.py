@@ -105,6 +105,7 @@ def kmeans_sklearn(
     mask: torch.Tensor | None = None,
     *,
     init: torch.Tensor | None = None,
+    warm: torch.Tensor | None = None,
     tol: float = 0.01,
     max_iter: int = 100,
     rng: BatchRandom | None = None,
@@ -126,7 +127,8 @@ def kmeans_sklearn(
         k_env = min(ks[env], len(x))
         if k_env == 0:
             continue
-        start = "k-means++" if init is None else init[env, :k_env].detach().cpu().double().numpy()
+        use_init = init is not None and (warm is None or bool(warm[env]))
+        start = init[env, :k_env].detach().cpu().double().numpy() if use_init else "k-means++"
         model = KMeans(
             k_env, init=start, n_init=1, tol=tol, max_iter=max_iter, random_state=random_state
         )

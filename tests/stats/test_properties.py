@@ -3,6 +3,7 @@
 import pytest
 import torch
 
+from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
 from tests.stats.test_against_sklearn import random_swarms
 
@@ -125,6 +126,22 @@ def test_kmeans_warm_start():
     # the cold run stopped at the tolerance; continuing can only lower the inertia a little
     assert (warm.inertia <= cold.inertia + 1e-5).all()
     torch.testing.assert_close(warm.inertia, cold.inertia, rtol=0.02, atol=1e-4)
+
+
+@pytest.mark.parametrize("backend", [kmeans, kmeans_sklearn], ids=["torch", "sklearn"])
+def test_kmeans_mixes_warm_and_cold_starts(backend):
+    swarms = SWARMS[:6]
+    previous = kmeans(swarms, 3, seed=0).centroids
+    warm = torch.tensor([True, False, True, False, False, True])
+    rng = BatchRandom(6, seed=7)
+    mixed = backend(swarms, 3, init=previous, warm=warm, rng=rng)
+    hot = backend(swarms[warm], 3, init=previous[warm])
+    torch.testing.assert_close(mixed.centroids[warm], hot.centroids)
+    assert torch.equal(mixed.labels[warm], hot.labels)
+    # the cold rows are a fresh seeded k-means++ start from their own streams
+    cold = torch.nonzero(~warm).squeeze(1)
+    fresh = backend(swarms[cold], 3, rng=BatchRandom(6, seed=7).subset(cold))
+    torch.testing.assert_close(mixed.centroids[cold], fresh.centroids)
 
 
 @pytest.mark.parametrize(
