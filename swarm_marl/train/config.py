@@ -146,6 +146,9 @@ class RunConfig(Section):
     save_replay: bool = True
     """Keep the replay buffer in checkpoints (exact resume; larger files)."""
     checkpoint_every_frames: PositiveInt = 20_000
+    tensorboard: bool = False
+    """Also log every metric to TensorBoard (TorchRL's TensorboardLogger) in `<run>/tensorboard`;
+    needs the `tensorboard` extra (`pip install "swarm-marl[tensorboard]"`)."""
 
     @property
     def total_frames(self) -> int:

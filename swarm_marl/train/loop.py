@@ -2,7 +2,8 @@
 
 A run folder holds `config.yaml` (the resolved config), `metrics.csv` (long format:
 frames, key, value), `checkpoint.pt` (atomic; everything needed to resume),
-`reward_curve.png` (evaluation return with stage changes marked) and episode GIFs.
+`reward_curve.png` (evaluation return with stage changes marked), episode GIFs and,
+with `tensorboard: true`, TensorBoard event files in `tensorboard/`.
 Ctrl-C saves a checkpoint before leaving; `resume=True` continues from it.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import csv
 import functools
+import importlib.util
 import math
 import time
 from dataclasses import dataclass, field
@@ -23,6 +25,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from tensordict.nn import TensorDictSequential
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.train import builders
@@ -44,10 +47,15 @@ class TrainResult:
 
 
 class MetricsLog:
-    """Append-only CSV of (frames, key, value); keys are namespaced (`eval/return`)."""
+    """Append-only CSV of (frames, key, value); keys are namespaced (`eval/return`).
 
-    def __init__(self, path: Path) -> None:
+    With `tensorboard_dir`, every value also goes to TorchRL's `TensorboardLogger`
+    (scalar `key` at step `frames`).
+    """
+
+    def __init__(self, path: Path, tensorboard_dir: Path | None = None) -> None:
         self.path = path
+        self.tensorboard = _tensorboard_logger(tensorboard_dir) if tensorboard_dir else None
         new = not path.exists()
         self.handle = open(path, "a", newline="")  # noqa: SIM115  (kept open for the run)
         self.writer = csv.writer(self.handle)
@@ -57,10 +65,26 @@ class MetricsLog:
     def log(self, frames: int, values: dict[str, float]) -> None:
         for key, value in values.items():
             self.writer.writerow([frames, key, f"{value:.6g}"])
+            if self.tensorboard is not None:
+                self.tensorboard.log_scalar(key, float(value), step=frames)
         self.handle.flush()
 
     def close(self) -> None:
         self.handle.close()
+        if self.tensorboard is not None:
+            self.tensorboard.experiment.close()
+
+
+def _tensorboard_logger(log_dir: Path):
+    """TorchRL's TensorboardLogger writing to `log_dir` (clear error if not installed)."""
+    if importlib.util.find_spec("tensorboard") is None:
+        raise ConfigError(
+            "tensorboard: true needs the tensorboard package; "
+            'install it with pip install "swarm-marl[tensorboard]"'
+        )
+    from torchrl.record.loggers import TensorboardLogger
+
+    return TensorboardLogger(exp_name=log_dir.name, log_dir=str(log_dir.parent))
 
 
 def read_metrics(path: Path) -> dict[str, list[tuple[int, float]]]:
@@ -202,7 +226,9 @@ def train(
         )
         console.print(f"resumed {run_dir} at {frames:,} frames, stage {curriculum.state.stage}")
     _write_config(config, run_dir)
-    metrics = MetricsLog(run_dir / "metrics.csv")
+    metrics = MetricsLog(
+        run_dir / "metrics.csv", run_dir / "tensorboard" if config.tensorboard else None
+    )
     if frames == 0:
         metrics.log(0, {"curriculum/stage": 0})
 

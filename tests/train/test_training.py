@@ -37,7 +37,9 @@ TINY = [
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     folder = tmp_path_factory.mktemp("runs") / "tiny"
-    assert main(["train", "quick", "--agent", "td3_small", *TINY, "--run-dir", str(folder)]) == 0
+    extra = ["--set", "tensorboard=true"]  # the option; the test below reads its events
+    command = ["train", "quick", "--agent", "td3_small", *TINY, *extra, "--run-dir", str(folder)]
+    assert main(command) == 0
     return folder
 
 
@@ -59,6 +61,18 @@ def test_train_writes_a_complete_run_folder(run_dir: Path):
         assert key in series, key
     payload = load_checkpoint(run_dir)
     assert payload["frames"] >= 512 and payload["updates"] > 0
+
+
+def test_tensorboard_option_mirrors_the_metrics(run_dir: Path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(run_dir / "tensorboard"))
+    events.Reload()
+    series = train_loop.read_metrics(run_dir / "metrics.csv")
+    logged = events.Scalars("eval/return")
+    assert [e.step for e in logged] == [frames for frames, _ in series["eval/return"]]
+    values = [value for _, value in series["eval/return"]]
+    assert [e.value for e in logged] == pytest.approx(values, rel=1e-5)
 
 
 def test_resume_continues_from_the_saved_frames_with_the_same_config(run_dir: Path):
