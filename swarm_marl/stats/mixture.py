@@ -58,7 +58,7 @@ def responsibilities(
         fit.weights, fit.means - centre, fit.covariances, enabled
     )
     resp, _ = _e_step(features, alive, coefficients)
-    return torch.nan_to_num(resp, nan=0.0)  # rows with no enabled component (empty swarm)
+    return resp
 
 
 def point_features(x: torch.Tensor) -> torch.Tensor:
@@ -96,9 +96,10 @@ def _e_step(
     (torch.logsumexp plus a second exp costs twice as much for small K).
     """
     log_prob = features @ coefficients  # (B, N, K)
-    peak = log_prob.amax(dim=-1, keepdim=True)
+    # floors keep rows with no enabled component (an empty swarm) finite: resp 0
+    peak = log_prob.amax(dim=-1, keepdim=True).clamp_min_(torch.finfo(log_prob.dtype).min)
     scaled = (log_prob - peak).exp_()
-    total = scaled.sum(dim=-1, keepdim=True)
+    total = scaled.sum(dim=-1, keepdim=True).clamp_min_(torch.finfo(log_prob.dtype).tiny)
     resp = scaled.div_(total).mul_(alive[..., None])
     norm = (peak + total.log()).squeeze(-1)
     mean_ll = (torch.where(alive > 0, norm, 0.0)).sum(1) / alive.sum(1).clamp_min(1)
@@ -225,7 +226,7 @@ def fit_gmm(
         mean_ll,
         n_iter,
         converged,
-        torch.nan_to_num(resp, nan=0.0),
+        resp,
     )
 
 
