@@ -235,31 +235,60 @@ class EnvBenchRow:
         return self.steps * self.num_envs / self.seconds
 
 
-def benchmark_pettingzoo(scenario: str = "paper_s1", steps: int = 60) -> list[EnvBenchRow]:
-    """The PettingZoo step (random actions) with the torch and the scikit-learn backend."""
+ACTION_MODES = ("random", "steady")
+
+
+class BenchActions:
+    """Benchmark actions for B environments: `random` draws all 21 numbers every step;
+    `steady` keeps each environment's group count (a[0]) for the whole run and draws
+    the rest, as a trained policy that holds its grouping does (k-means then starts
+    from the previous step's groups)."""
+
+    def __init__(self, mode: str, num_envs: int, size: int, seed: int = 0) -> None:
+        if mode not in ACTION_MODES:
+            raise ValueError(f"actions: unknown {mode!r}; available: {', '.join(ACTION_MODES)}")
+        self.mode = mode
+        self.gen = torch.Generator().manual_seed(seed)
+        self.shape = (num_envs, size)
+        self.group_entry = torch.rand(num_envs, generator=self.gen) * 2 - 1
+
+    def __call__(self) -> torch.Tensor:
+        action = torch.rand(*self.shape, generator=self.gen) * 2 - 1
+        if self.mode == "steady":
+            action[:, 0] = self.group_entry
+        return action
+
+
+def benchmark_pettingzoo(
+    scenario: str = "paper_s1", steps: int = 60, actions: str = "random"
+) -> list[EnvBenchRow]:
+    """The PettingZoo step with the torch and the scikit-learn backend."""
     from swarm_marl.swarm_engagement_v0 import parallel_env
 
     rows = []
     for backend in ("torch", "sklearn"):
         env = parallel_env(scenario=scenario, overrides={"stats_backend": backend})
-        gen = np.random.default_rng(0)
+        draw = BenchActions(actions, 1, env.action_space("commander_0").shape[0])
         env.reset(seed=0)
         seconds = 0.0
         for _ in range(steps):
             if not env.agents:
                 env.reset()
-            actions = {a: gen.uniform(-1, 1, 21).astype(np.float32) for a in env.agents}
+            action = draw()[0].numpy()
             start = time.perf_counter()
-            env.step(actions)
+            env.step({agent: action for agent in env.agents})
             seconds += time.perf_counter() - start
         rows.append(EnvBenchRow(f"pettingzoo {backend}", 1, steps, seconds))
     return rows
 
 
 def benchmark_torchrl(
-    scenario: str = "paper_s1", sizes: Sequence[int] = (1, 64, 256, 1024, 4096), steps: int = 0
+    scenario: str = "paper_s1",
+    sizes: Sequence[int] = (1, 64, 256, 1024, 4096),
+    steps: int = 0,
+    actions: str = "random",
 ) -> list[EnvBenchRow]:
-    """Native TorchRL env: env-steps/s of `step_and_maybe_reset` under random actions."""
+    """Native TorchRL env: env-steps/s of `step_and_maybe_reset` (see `BenchActions`)."""
     from swarm_marl.envs.torchrl_env import make_torchrl_env
 
     rows = []
@@ -268,10 +297,10 @@ def benchmark_torchrl(
         before = _rss_mib()
         env = make_torchrl_env(scenario, num_envs=num_envs)
         td = env.reset()
-        gen = torch.Generator().manual_seed(0)
+        draw = BenchActions(actions, num_envs, env.engine.action_size)
         seconds = 0.0
         for index in range(count + 2):  # two warm-up steps
-            td["commander", "action"] = torch.rand(num_envs, 1, 21, generator=gen) * 2 - 1
+            td["commander", "action"] = draw()[:, None]
             start = time.perf_counter()
             _, td = env.step_and_maybe_reset(td)
             if index >= 2:

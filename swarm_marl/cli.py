@@ -239,8 +239,8 @@ def _bench_stats(args: argparse.Namespace) -> None:
 
 
 def _bench_env(args: argparse.Namespace) -> None:
-    rows = benchmark_pettingzoo(args.scenario)
-    table = Table(title=f"PettingZoo step on {args.scenario} (B = 1, random actions)")
+    rows = benchmark_pettingzoo(args.scenario, actions=args.actions)
+    table = Table(title=f"PettingZoo step on {args.scenario} (B = 1, {args.actions} actions)")
     for column in ("stats backend", "ms/step", "steps/s"):
         table.add_column(column, justify="left" if column == "stats backend" else "right")
     for row in rows:
@@ -253,11 +253,11 @@ def _bench_env(args: argparse.Namespace) -> None:
     ratio = rows[1].seconds / rows[0].seconds
     console.print(f"torch backend is {ratio:.1f}x faster than the scikit-learn backend")
     table = Table(
-        title=f"native TorchRL env on {args.scenario}: full decision step, random actions"
+        title=f"native TorchRL env on {args.scenario}: full decision step, {args.actions} actions"
     )
     for column in ("B", "env-steps/s", "ms/step", "memory MiB"):
         table.add_column(column, justify="right")
-    for row in benchmark_torchrl(args.scenario, args.env_sizes):
+    for row in benchmark_torchrl(args.scenario, args.env_sizes, actions=args.actions):
         table.add_row(
             str(row.num_envs),
             f"{row.env_steps_per_second:,.0f}",
@@ -321,6 +321,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--scenario", default="paper_s1")
     bench.add_argument("--stats-sizes", type=int, nargs="+", default=[1, 1024])
     bench.add_argument("--env-sizes", type=int, nargs="+", default=[1, 64, 256, 1024, 4096])
+    bench.add_argument(
+        "--actions",
+        choices=["random", "steady"],
+        default="random",
+        help="env rows: all-random actions, or a group count held per environment",
+    )
     bench.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
     bench.add_argument("--steps", type=int, default=None, help="measured steps per size")
     bench.add_argument(

@@ -1,6 +1,7 @@
 """The `swarm-marl` command line, through its entry function."""
 
 import pytest
+import torch
 
 from swarm_marl.cli import main
 
@@ -31,6 +32,22 @@ def test_bench_runs_small(capsys):
     assert main(["bench", "--sizes", "1", "2", "--steps", "3", "--worst-case"]) == 0
     out = capsys.readouterr().out
     assert "env-steps/s" in out and "(worst)" in out
+
+
+def test_bench_env_with_steady_actions(capsys):
+    assert main(["bench", "env", "--env-sizes", "2", "--actions", "steady"]) == 0
+    out = capsys.readouterr().out
+    assert "steady actions" in out and "faster than the scikit-learn backend" in out
+
+
+def test_steady_bench_actions_hold_the_group_count():
+    from swarm_marl.bench import BenchActions
+
+    draw = BenchActions("steady", 4, 21)
+    first, second = draw(), draw()
+    assert torch.equal(first[:, 0], second[:, 0]) and not torch.equal(first[:, 1:], second[:, 1:])
+    with pytest.raises(ValueError, match="actions: unknown 'calm'; available: random, steady"):
+        BenchActions("calm", 1, 21)
 
 
 def test_list(capsys):
