@@ -1,42 +1,41 @@
 agent:
-  name: td3
-  description: TD3, paper network (feature extractor 1024, MLP 500-300-100).
+  name: td3_small
+  description: TD3, small network (feature extractor 256, MLP 256-128).
   network:
-    features: 1024
+    features: 256
     hidden:
-    - 500
-    - 300
-    - 100
+    - 256
+    - 128
   optim:
     actor_lr: 0.0001
-    critic_lr: 0.0005
+    critic_lr: 0.001
     weight_decay: 0.0
     grad_clip: 10.0
   loss:
     gamma: 0.98
-    tau: 0.005
+    tau: 0.01
     policy_noise: 0.2
     noise_clip: 0.5
     policy_delay: 2
     reward_scale: 0.1
   exploration:
-    sigma_init: 0.4
+    sigma_init: 0.5
     sigma_end: 0.05
-    annealing_frames: 200000
+    annealing_frames: 30000
   replay:
-    size: 200000
+    size: 100000
     batch_size: 256
   collector:
     num_envs: 32
     frames_per_batch: 256
-    init_random_frames: 4096
-    updates_per_batch: 16
+    init_random_frames: 2048
+    updates_per_batch: 48
     backend: direct
     num_collectors: 1
 curriculum:
   name: paper
   description: easy -> +S1 -> +S2 -> +S3, cumulative, controlled count reduced.
-  total_frames: 120000
+  total_frames: 400000
   stages:
   - name: easy
     scenarios:
@@ -46,7 +45,7 @@ curriculum:
       metric: elimination_rate
       threshold: 0.95
       hold: 2
-      frames: 20000
+      frames: 60000
   - name: easy+s1
     scenarios:
       paper_easy: 0.3
@@ -58,7 +57,7 @@ curriculum:
       metric: elimination_rate
       threshold: 0.9
       hold: 2
-      frames: 50000
+      frames: 160000
   - name: easy+s1+s2
     scenarios:
       paper_easy: 0.15
@@ -71,7 +70,7 @@ curriculum:
       metric: elimination_rate
       threshold: 0.85
       hold: 2
-      frames: 85000
+      frames: 280000
   - name: all
     scenarios:
       paper_easy: 0.1
@@ -85,8 +84,8 @@ curriculum:
       metric: elimination_rate
       threshold: null
       hold: 2
-      frames: 120000
-  eval_every_frames: 10000
+      frames: 400000
+  eval_every_frames: 20000
   eval_episodes: 16
   gif_every_evals: 0
 seed: 0
