@@ -191,3 +191,14 @@ def test_multi_process_collector_option(tmp_path):
     ]
     result = train(load_run_config("quick", "td3_small", overrides), tmp_path / "proc")
     assert result.frames >= 256 and not result.interrupted
+
+
+def test_tensorboard_without_the_package_is_a_clear_error(tmp_path, monkeypatch):
+    real_find_spec = train_loop.importlib.util.find_spec
+    monkeypatch.setattr(
+        train_loop.importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "tensorboard" else real_find_spec(name, *a),
+    )
+    with pytest.raises(train_loop.ConfigError, match=r"swarm-marl\[tensorboard\]"):
+        train_loop.MetricsLog(tmp_path / "metrics.csv", tmp_path / "tensorboard")
