@@ -186,6 +186,7 @@ def kmeans(
     `rng` (one stream per environment) or, without one, from `seed`. `warm` (B,) bool:
     use `init` only where True, k-means++ elsewhere (only those streams are drawn from).
     An environment with fewer alive points than k leaves the surplus clusters empty.
+    `max_iter=0` skips Lloyd: labels are the nearest starting centroid.
     """
     if points.dim() != 3:
         raise ValueError(f"points must be (B, N, D), got shape {tuple(points.shape)}")
