@@ -77,7 +77,7 @@ class GroupController:
             counts[env_ids] = 0
 
     def warm_start(
-        self, side: str | None, k: torch.Tensor, dim: int
+        self, side: str | None, k: torch.Tensor
     ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
         """(init, warm) for k-means from `side`'s previous decode, or (None, None)."""
         if side is None or side not in self._memory:
@@ -87,7 +87,7 @@ class GroupController:
         if not bool(warm.any()):
             return None, None
         k_max = int(k.max())
-        init = centroids.new_zeros(len(k), k_max, dim)
+        init = centroids.new_zeros(len(k), k_max, centroids.shape[-1])
         width = min(k_max, centroids.shape[1])
         init[:, :width] = centroids[:, :width]
         return init, warm
@@ -130,7 +130,7 @@ class GroupController:
 
         cfg = self.config.action
         features = self.features(state)
-        init, warm = self.warm_start(side, k, features.shape[-1])
+        init, warm = self.warm_start(side, k)
         clusters = self.backend.kmeans(
             features, k, alive, init=init, warm=warm, tol=cfg.tol, max_iter=cfg.max_iter, rng=rng
         )

@@ -170,16 +170,16 @@ def test_groups_persist_between_steps_and_a_reset_forgets_them():
     action = action_for(engine, 2, [(0.0, 0.0, 1.0, 0.01)] * 2)
     first = engine.decode("commander", action)
     controller = engine.group_controller
-    _, warm = controller.warm_start("commander", first.group_count, 2)
+    _, warm = controller.warm_start("commander", first.group_count)
     assert warm.all()
     # same state, warm start from the last groups: the same groups, found at once
     again = engine.decode("commander", action)
     assert torch.equal(first.slots, again.slots)
     engine.reset(env_ids=[1])
-    _, warm = controller.warm_start("commander", first.group_count, 2)
+    _, warm = controller.warm_start("commander", first.group_count)
     assert warm.tolist() == [True, False]
     # another group count starts cold
-    assert controller.warm_start("commander", torch.tensor([3, 3]), 2) == (None, None)
+    assert controller.warm_start("commander", torch.tensor([3, 3])) == (None, None)
 
 
 def test_a_bad_adversary_action_leaves_the_commander_groups_alone():
