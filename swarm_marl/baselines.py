@@ -104,7 +104,7 @@ class HeuristicCommander:
         features = controller.features(engine.commander_state)
         alive = engine.commander_alive
         k = torch.minimum(count, alive.sum(1).clamp_min(1))
-        init, warm = controller.warm_start("commander", k)
+        init, warm = controller.warm_start("commander", k, features, alive)
         clusters = kmeans(features, k, alive, init=init, warm=warm, seed=self.seed)
         slot_of_cluster = self._west_to_east(clusters.centroids, k)
         slot = torch.gather(slot_of_cluster, 1, clusters.labels)  # (B, N)

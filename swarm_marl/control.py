@@ -8,9 +8,9 @@ Finite values outside [-1, 1] are clipped.
   (`a · u_max`), variances map [-1, 1] → [0, std_max²];
 * k-means (tolerance `action.tol`) splits the alive units into `min(group count, alive)`
   groups on their normalised positions (optionally also velocity vectors); it starts
-  from the previous step's groups when the group count is unchanged (fewer iterations,
-  and groups that persist between steps), otherwise from seeded k-means++ (which picks
-  by position, not unit index);
+  from the previous step's groups when the group count is unchanged (each group at its
+  units' current centroid: fewer iterations, and groups that persist between steps),
+  otherwise from seeded k-means++ (which picks by position, not unit index);
 * groups take slots in order of their centroid's x (slot 0 = westernmost group), so the
   assignment is deterministic and does not depend on unit indices; unused slots are
   ignored (as in the paper);
@@ -68,21 +68,26 @@ class GroupController:
         self.control_bound = torch.tensor([limits.u_v_max, limits.u_omega_max], device=device)
         self.variance_max = torch.tensor(config.action.std_max, device=device) ** 2
         self.position_scale = torch.tensor([config.map.width, config.map.height], device=device)
-        # per side: the last decode's centroids (B, k_max, D) and group counts (B,)
-        self._memory: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}
+        # per side: the last decode's centroids (B, k_max, D), labels (B, N), group counts (B,)
+        self._memory: dict[str, tuple[torch.Tensor, torch.Tensor, torch.Tensor]] = {}
 
     def forget(self, env_ids: torch.Tensor) -> None:
         """Drop the warm start of `env_ids` (after a reset their next decode is cold)."""
-        for _, counts in self._memory.values():
+        for *_, counts in self._memory.values():
             counts[env_ids] = 0
 
     def warm_start(
-        self, side: str | None, k: torch.Tensor
+        self, side: str | None, k: torch.Tensor, features: torch.Tensor, alive: torch.Tensor
     ) -> tuple[torch.Tensor | None, torch.Tensor | None]:
-        """(init, warm) for k-means from `side`'s previous decode, or (None, None)."""
+        """(init, warm) for k-means from `side`'s previous decode, or (None, None).
+
+        Warm where the group count is unchanged. Units keep their identity between
+        steps, so each previous group starts at the centroid of its units' current
+        (B, N, D) `features`; a group with no unit left alive keeps its old centroid.
+        """
         if side is None or side not in self._memory:
             return None, None
-        centroids, counts = self._memory[side]
+        centroids, labels, counts = self._memory[side]
         warm = counts == k
         if not bool(warm.any()):
             return None, None
@@ -90,7 +95,11 @@ class GroupController:
         init = centroids.new_zeros(len(k), k_max, centroids.shape[-1])
         width = min(k_max, centroids.shape[1])
         init[:, :width] = centroids[:, :width]
-        return init, warm
+        member = torch.nn.functional.one_hot(labels, max(k_max, centroids.shape[1]))[..., :k_max]
+        member = member.to(features.dtype) * alive[..., None]  # (B, N, k_max)
+        sizes = member.sum(1)[..., None]  # (B, K, 1)
+        moved = member.transpose(1, 2) @ features / sizes.clamp_min(1.0)
+        return torch.where(sizes > 0, moved, init), warm
 
     def group_count(self, action: torch.Tensor) -> torch.Tensor:
         """(B,) requested group count from a clipped action's first entry."""
@@ -130,12 +139,12 @@ class GroupController:
 
         cfg = self.config.action
         features = self.features(state)
-        init, warm = self.warm_start(side, k)
+        init, warm = self.warm_start(side, k, features, alive)
         clusters = self.backend.kmeans(
             features, k, alive, init=init, warm=warm, tol=cfg.tol, max_iter=cfg.max_iter, rng=rng
         )
         if side is not None:
-            self._memory[side] = (clusters.centroids, k.clone())
+            self._memory[side] = (clusters.centroids, clusters.labels, k.clone())
         # Slot of a cluster = rank of its centroid x among the env's k clusters.
         cluster = torch.arange(clusters.centroids.shape[1], device=self.device)
         key = torch.where(cluster[None, :] < k[:, None], clusters.centroids[..., 0], torch.inf)

@@ -16,7 +16,9 @@ heading or how fast they turn.
 Positions are divided by the map width (x) and height (y), so the map spans
 [-0.5, 0.5]²; covariances are those of the normalised positions. Components are in
 canonical order (by μx). The GMM is warm-started from the previous decision step and
-cold-started (seeded k-means++) after a reset. Empty components and swarms follow the
+cold-started (seeded k-means++) after a reset. The warm start carries each unit's
+previous responsibilities over to its new position (one M-step), so components move
+with their units. Empty components and swarms follow the
 encoding of `swarm_marl.stats.mixture` (weight 0, mean at the swarm centroid or the
 map centre, covariance = the floor), so the vector is always finite and inside
 `observation_bounds`.
@@ -33,7 +35,7 @@ from swarm_marl.config import ScenarioConfig
 from swarm_marl.core.dynamics import OMEGA, THETA, V
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import GaussianMixtureFit, get_backend
-from swarm_marl.stats.mixture import responsibilities
+from swarm_marl.stats.mixture import mixture_from_responsibilities, responsibilities
 
 
 def observation_size(config: ScenarioConfig) -> int:
@@ -137,7 +139,8 @@ class SwarmObserver:
             )
         elif bool(warm.all()) and self.backend.name == "torch":
             options["max_iter"] = cfg.warm_max_iter
-            fit = self.backend.fit_gmm(points, alive, cfg.n_components, init=previous, **options)
+            init = self._carried(points, alive, previous)
+            fit = self.backend.fit_gmm(points, alive, cfg.n_components, init=init, **options)
         elif bool(warm.any()) and self.backend.name == "torch":
             fit = self._fit_mixed(points, alive, previous, warm, options)
         else:
@@ -171,18 +174,23 @@ class SwarmObserver:
         fresh = self.backend.fit_gmm(points[env_ids], alive[env_ids], n, rng=rng, **options)
         return _merge_fits(previous, {env_ids: fresh})
 
+    def _carried(self, points, alive, previous: GaussianMixtureFit):
+        """Warm start: the previous fit's responsibilities applied to the units' new places.
+
+        Units keep their identity between decision steps, so each component moves with
+        its units; falls back to the previous parameters if it has no responsibilities.
+        """
+        if previous.responsibilities is None:
+            return previous
+        return mixture_from_responsibilities(
+            points, previous.responsibilities, alive, self.reg_covar
+        )
+
     def _fit_mixed(self, points, alive, previous, warm, options) -> GaussianMixtureFit:
         """Warm-start the environments that have a previous fit, cold-start the others."""
         n = self.config.observation.n_components
         warm_ids, cold_ids = torch.nonzero(warm).squeeze(1), torch.nonzero(~warm).squeeze(1)
-        init = GaussianMixtureFit(
-            previous.weights[warm_ids],
-            previous.means[warm_ids],
-            previous.covariances[warm_ids],
-            previous.mean_log_likelihood[warm_ids],
-            previous.n_iter,
-            previous.converged[warm_ids],
-        )
+        init = self._carried(points[warm_ids], alive[warm_ids], _select(previous, warm_ids))
         hot_options = {**options, "max_iter": self.config.observation.warm_max_iter}
         hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **hot_options)
         cold_rng = self.rng.subset(cold_ids)
@@ -221,6 +229,20 @@ class SwarmObserver:
         vector = torch.cat(parts, dim=1).to(torch.float32)
         vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
         return torch.maximum(torch.minimum(vector, self.high), self.low)
+
+
+def _select(fit: GaussianMixtureFit, env_ids: torch.Tensor) -> GaussianMixtureFit:
+    """The rows `env_ids` of a fit."""
+    resp = fit.responsibilities
+    return GaussianMixtureFit(
+        fit.weights[env_ids],
+        fit.means[env_ids],
+        fit.covariances[env_ids],
+        fit.mean_log_likelihood[env_ids],
+        fit.n_iter,
+        fit.converged[env_ids],
+        None if resp is None else resp[env_ids],
+    )
 
 
 def _merge_fits(

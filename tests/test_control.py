@@ -170,16 +170,42 @@ def test_groups_persist_between_steps_and_a_reset_forgets_them():
     action = action_for(engine, 2, [(0.0, 0.0, 1.0, 0.01)] * 2)
     first = engine.decode("commander", action)
     controller = engine.group_controller
-    _, warm = controller.warm_start("commander", first.group_count)
+    features = controller.features(engine.commander_state)
+    alive = engine.commander_alive
+    _, warm = controller.warm_start("commander", first.group_count, features, alive)
     assert warm.all()
     # same state, warm start from the last groups: the same groups, found at once
     again = engine.decode("commander", action)
     assert torch.equal(first.slots, again.slots)
     engine.reset(env_ids=[1])
-    _, warm = controller.warm_start("commander", first.group_count)
+    _, warm = controller.warm_start("commander", first.group_count, features, alive)
     assert warm.tolist() == [True, False]
     # another group count starts cold
-    assert controller.warm_start("commander", torch.tensor([3, 3])) == (None, None)
+    assert controller.warm_start("commander", torch.tensor([3, 3]), features, alive) == (
+        None,
+        None,
+    )
+
+
+def test_warm_start_moves_each_group_with_its_units():
+    engine = two_blob_engine(units=300, num_envs=2, seed=3)
+    action = action_for(engine, 2, [(0.0, 0.0, 1.0, 0.01)] * 2)
+    first = engine.decode("commander", action)
+    controller = engine.group_controller
+    shift = torch.tensor([0.05, -0.02])  # every unit moves, and group 1 loses its units
+    features = controller.features(engine.commander_state) + shift
+    labels = controller._memory["commander"][1]
+    alive = engine.commander_alive & ~((labels == 1) & (torch.arange(2)[:, None] == 1))
+    init, warm = controller.warm_start("commander", first.group_count, features, alive)
+    assert warm.all()
+    for env in range(2):
+        for group in range(2):
+            members = (labels[env] == group) & alive[env]
+            if members.any():
+                expected = features[env][members].mean(0)
+            else:  # no unit left: the old centroid
+                expected = controller._memory["commander"][0][env, group]
+            torch.testing.assert_close(init[env, group], expected)
 
 
 def test_a_bad_adversary_action_leaves_the_commander_groups_alone():

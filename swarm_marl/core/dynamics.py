@@ -52,6 +52,22 @@ class Trajectory:
     final: torch.Tensor
     max_speed: torch.Tensor  # (B, N) fastest speed reached during the step
     dt: float  # substep length (s)
+    deviation: torch.Tensor  # (B, N) bound on the distance from straight, uniform motion
+
+
+_SERIES_LIMIT = 0.05  # |half turn| below which sinc's 3-term series is exact in float32
+
+
+def half_turn_sinc(turn: torch.Tensor, max_turn: float) -> torch.Tensor:
+    """sin(turn/2) / (turn/2), for |turn| <= max_turn.
+
+    Small turns (the paper's |ω dt| <= π/50) use 1 - h²/6 + h⁴/120 with h = turn/2:
+    the first omitted term is below 2e-12, and it costs a third of `torch.sinc`.
+    """
+    if max_turn * 0.5 > _SERIES_LIMIT:
+        return torch.sinc(turn * (0.5 / math.pi))
+    h2 = (turn * 0.5).square_()
+    return (1.0 - h2 / 20.0).mul_(h2).mul_(-1.0 / 6.0).add_(1.0)
 
 
 def rollout(state: torch.Tensor, controls: torch.Tensor, limits: DynamicsConfig) -> Trajectory:
@@ -66,10 +82,32 @@ def rollout(state: torch.Tensor, controls: torch.Tensor, limits: DynamicsConfig)
     turn = w * dt  # (B, N, K) heading change within each substep
     theta_end = torch.cumsum(turn, dim=-1).add_(state[..., THETA, None])
     mid = theta_end - 0.5 * turn
-    chord = torch.sinc(turn * (0.5 / math.pi)).mul_(v).mul_(dt)  # sin(turn/2) / (turn/2) · v dt
+    chord = half_turn_sinc(turn, limits.omega_max * dt).mul_(v).mul_(dt)
     x = torch.cat([state[..., X, None], torch.cos(mid).mul_(chord)], dim=-1).cumsum_(dim=-1)
     y = torch.cat([state[..., Y, None], torch.sin(mid).mul_(chord)], dim=-1).cumsum_(dim=-1)
     final = torch.stack(
         [x[..., -1], y[..., -1], wrap_angle(theta_end[..., -1]), v[..., -1], w[..., -1]], dim=-1
     )
-    return Trajectory(x=x, y=y, final=final, max_speed=torch.maximum(v0, v[..., -1]), dt=dt)
+    max_speed = torch.maximum(v0, v[..., -1])
+    max_turn_rate = torch.maximum(w0.abs(), w[..., -1].abs())  # ω_k is monotone in k
+    deviation = line_deviation_bound(u[..., 0].abs(), max_speed, max_turn_rate, dt, steps)
+    return Trajectory(x=x, y=y, final=final, max_speed=max_speed, dt=dt, deviation=deviation)
+
+
+def line_deviation_bound(
+    accel: torch.Tensor, speed: torch.Tensor, turn_rate: torch.Tensor, dt: float, steps: int
+) -> torch.Tensor:
+    """Bound on how far substep positions stray from straight, uniform start→end motion.
+
+    With chords c_k (substep displacements), f_k = p_k - lerp_k has f_0 = f_K = 0 and
+    second differences c_{k+1} - c_k, whose norm is at most
+    D = dt² (|u_v| + v ω) + dt v (ω dt / 2)² / 6 (speed change, heading change, and the
+    change of sinc in the chord length), with v, ω the unit's largest speed and turn rate.
+    The discrete maximum principle then gives |f_k| <= D k (K - k) / 2 <= D K² / 8;
+    points on the chords between substeps are convex combinations, so they obey it too.
+    """
+    half_turn = turn_rate * (0.5 * dt)
+    second_difference = (accel + speed * turn_rate) * dt**2 + speed * half_turn.square() * (
+        dt / 6.0
+    )
+    return second_difference * (steps * steps / 8.0)

@@ -8,7 +8,8 @@ closed form and fast units cannot tunnel through each other.
 
 Cost is kept proportional to the number of pairs that really pass close, not all
 B·Na·Nc pairs. Each unit's step is compared with straight, uniform motion from its
-start to its end point; its largest deviation δ from that line is measured. Then
+start to its end point; the dynamics bound its largest deviation δ from that line
+(`Trajectory.deviation`, from its acceleration and turn rate). Then
 environments whose swarms' bounding boxes (grown by δ) are farther apart than the
 impact distance are skipped; in the others a dense, one-matmul pass keeps the alive
 pairs whose mid-step distance is within reach of each other; of those, a pair is
@@ -68,19 +69,6 @@ def segment_closest_sq(x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
     t = (-along / length_sq.clamp_min(1e-12)).clamp_(0.0, 1.0)
     cx, cy = torch.addcmul(x0, t, dx), torch.addcmul(y0, t, dy)
     return cx * cx + cy * cy
-
-
-def _line_deviation(path: Trajectory, envs: torch.Tensor | slice) -> torch.Tensor:
-    """(E, N) max distance of a unit's substep positions from straight, uniform motion.
-
-    The straight path runs from the step's start to its end at constant velocity; chord
-    points between substeps are convex combinations, so they stay within this bound too.
-    """
-    x, y = path.x[envs], path.y[envs]
-    frac = torch.linspace(0.0, 1.0, x.shape[-1], device=x.device, dtype=x.dtype)
-    dev_x = x - torch.addcmul(x[..., :1], frac, x[..., -1:] - x[..., :1])
-    dev_y = y - torch.addcmul(y[..., :1], frac, y[..., -1:] - y[..., :1])
-    return (dev_x * dev_x + dev_y * dev_y).amax(dim=-1).sqrt_()
 
 
 def path_bounds(path: Trajectory) -> tuple[torch.Tensor, torch.Tensor]:
@@ -199,8 +187,8 @@ def find_contacts(
     num_adv, num_com = adversary_alive.shape[1], commander_alive.shape[1]
     a_row, c_row = env * num_adv + adv, env * num_com + com
     relative = _start_and_move(adversary_path)[a_row] - _start_and_move(commander_path)[c_row]
-    dev_a = _line_deviation(adversary_path, selected)[local_env, adv]
-    dev_c = _line_deviation(commander_path, selected)[local_env, com]
+    dev_a = adversary_path.deviation.reshape(-1)[a_row]
+    dev_c = commander_path.deviation.reshape(-1)[c_row]
     limit = (dev_a + dev_c).add_(impact_distance + 0.01)
     close = _linear_pass_sq(relative[:, :2], relative[:, 2:]) <= limit.square_()
     a_row, c_row, env, adv, com = (t[close] for t in (a_row, c_row, env, adv, com))

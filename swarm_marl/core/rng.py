@@ -141,10 +141,14 @@ class BatchRandom:
         return RandomSubset(self, env_ids)
 
     def normal(self, shape: Sequence[int], env_ids: torch.Tensor | None = None) -> torch.Tensor:
-        """Standard normal float32 (Box-Muller on two uniform draws)."""
-        u = self.uniform((2, *shape), env_ids)
+        """Standard normal float32: Box-Muller, both outputs of each pair of uniforms used."""
+        numel = math.prod(shape)
+        half = (numel + 1) // 2
+        u = self.uniform((2, half), env_ids)
         radius = torch.sqrt(-2.0 * torch.log(u[:, 0]))
-        return radius * torch.cos(2.0 * torch.pi * u[:, 1])
+        angle = 2.0 * torch.pi * u[:, 1]
+        pairs = torch.cat([radius * torch.cos(angle), radius * torch.sin(angle)], dim=1)
+        return pairs[:, :numel].reshape(len(u), *shape)
 
 
 class RandomSubset:

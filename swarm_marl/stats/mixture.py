@@ -61,6 +61,27 @@ def responsibilities(
     return resp
 
 
+def mixture_from_responsibilities(
+    points: torch.Tensor,
+    resp: torch.Tensor,
+    mask: torch.Tensor | None = None,
+    reg_covar: float = 1e-6,
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(weights, means, covariances) that soft assignments (B, N, K) give the points: an M-step.
+
+    The warm start across decision steps: the same units' previous responsibilities,
+    applied to where those units are now, move each component along with its units
+    (EM then needs fewer iterations than from the previous step's parameters). A
+    component whose units are all dead gets weight 0.
+    """
+    mask = as_point_mask(points, mask)
+    alive = mask.to(points.dtype)
+    centre = masked_centre(points, alive)
+    features = point_features((points - centre) * alive[..., None])
+    weights, means, cov, _ = _m_step(features, resp.to(points.dtype) * alive[..., None], reg_covar)
+    return weights, means + centre, cov
+
+
 def point_features(x: torch.Tensor) -> torch.Tensor:
     """(B, N, 6) features [x², xy, y², x, y, 1] of (B, N, 2) points.
 

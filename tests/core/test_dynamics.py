@@ -134,3 +134,24 @@ def test_speed_bound_is_respected_by_every_substep():
     path = rollout(torch.tensor(state)[None].float(), torch.tensor(control)[None].float(), LIMITS)
     step = torch.hypot(path.x.diff(dim=-1), path.y.diff(dim=-1))
     assert (step <= LIMITS.v_max * LIMITS.dt + 1e-3).all()
+
+
+@pytest.mark.parametrize("limits", [LIMITS, DynamicsConfig(omega_max=2.0, u_omega_max=3.0)])
+def test_deviation_bound_holds_for_every_substep_and_is_not_vacuous(limits):
+    """The reference arc (float64) never strays further from the straight path than the bound."""
+    state, control = random_states(512, seed=5)
+    state[:, 4] = np.clip(state[:, 4], -limits.omega_max, limits.omega_max)
+    state[:64, 4], control[:64] = 0.0, 0.0  # straight, uniform flight: bound 0
+    path = rollout(torch.tensor(state)[None].float(), torch.tensor(control)[None].float(), limits)
+    bound = path.deviation[0].double().numpy()
+    frac = np.linspace(0.0, 1.0, limits.substeps + 1)[:, None]
+    worst = []
+    for unit in range(len(state)):
+        xy = reference_rollout(state[unit], control[unit], limits)[:, :2]
+        straight = xy[0] + frac * (xy[-1] - xy[0])
+        worst.append(np.linalg.norm(xy - straight, axis=-1).max())
+    worst = np.asarray(worst)
+    assert (worst <= bound + 1e-6).all()
+    assert np.allclose(bound[:64], 0.0) and np.allclose(worst[:64], 0.0, atol=1e-6)
+    ratio = np.median(bound[64:] / np.maximum(worst[64:], 1e-9))
+    assert ratio < 3  # tight enough to filter pairs (measured: about 1.7-1.9)
