@@ -35,7 +35,7 @@ from swarm_marl.config import ScenarioConfig
 from swarm_marl.core.dynamics import OMEGA, THETA, V
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import GaussianMixtureFit, get_backend
-from swarm_marl.stats.mixture import mixture_from_responsibilities, responsibilities
+from swarm_marl.stats.mixture import responsibilities
 
 
 def observation_size(config: ScenarioConfig) -> int:
@@ -139,8 +139,9 @@ class SwarmObserver:
             )
         elif bool(warm.all()) and self.backend.name == "torch":
             options["max_iter"] = cfg.warm_max_iter
-            init = self._carried(points, alive, previous)
-            fit = self.backend.fit_gmm(points, alive, cfg.n_components, init=init, **options)
+            fit = self.backend.fit_gmm(
+                points, alive, cfg.n_components, **_warm_start(previous), **options
+            )
         elif bool(warm.any()) and self.backend.name == "torch":
             fit = self._fit_mixed(points, alive, previous, warm, options)
         else:
@@ -174,25 +175,13 @@ class SwarmObserver:
         fresh = self.backend.fit_gmm(points[env_ids], alive[env_ids], n, rng=rng, **options)
         return _merge_fits(previous, {env_ids: fresh})
 
-    def _carried(self, points, alive, previous: GaussianMixtureFit):
-        """Warm start: the previous fit's responsibilities applied to the units' new places.
-
-        Units keep their identity between decision steps, so each component moves with
-        its units; falls back to the previous parameters if it has no responsibilities.
-        """
-        if previous.responsibilities is None:
-            return previous
-        return mixture_from_responsibilities(
-            points, previous.responsibilities, alive, self.reg_covar
-        )
-
     def _fit_mixed(self, points, alive, previous, warm, options) -> GaussianMixtureFit:
         """Warm-start the environments that have a previous fit, cold-start the others."""
         n = self.config.observation.n_components
         warm_ids, cold_ids = torch.nonzero(warm).squeeze(1), torch.nonzero(~warm).squeeze(1)
-        init = self._carried(points[warm_ids], alive[warm_ids], _select(previous, warm_ids))
+        init = _warm_start(_select(previous, warm_ids))
         hot_options = {**options, "max_iter": self.config.observation.warm_max_iter}
-        hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, init=init, **hot_options)
+        hot = self.backend.fit_gmm(points[warm_ids], alive[warm_ids], n, **init, **hot_options)
         cold_rng = self.rng.subset(cold_ids)
         cold = self.backend.fit_gmm(points[cold_ids], alive[cold_ids], n, rng=cold_rng, **options)
         return _merge_fits(previous, {warm_ids: hot, cold_ids: cold})
@@ -229,6 +218,18 @@ class SwarmObserver:
         vector = torch.cat(parts, dim=1).to(torch.float32)
         vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
         return torch.maximum(torch.minimum(vector, self.high), self.low)
+
+
+def _warm_start(previous: GaussianMixtureFit) -> dict:
+    """`fit_gmm` keywords warm-starting from the previous decision step's fit.
+
+    Units keep their identity between steps, so the previous responsibilities applied
+    to the units' new positions move each component with its units; without them
+    (another backend's fit), EM starts from the previous parameters.
+    """
+    if previous.responsibilities is None:
+        return {"init": previous}
+    return {"init_responsibilities": previous.responsibilities}
 
 
 def _select(fit: GaussianMixtureFit, env_ids: torch.Tensor) -> GaussianMixtureFit:

@@ -61,27 +61,6 @@ def responsibilities(
     return resp
 
 
-def mixture_from_responsibilities(
-    points: torch.Tensor,
-    resp: torch.Tensor,
-    mask: torch.Tensor | None = None,
-    reg_covar: float = 1e-6,
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-    """(weights, means, covariances) that soft assignments (B, N, K) give the points: an M-step.
-
-    The warm start across decision steps: the same units' previous responsibilities,
-    applied to where those units are now, move each component along with its units
-    (EM then needs fewer iterations than from the previous step's parameters). A
-    component whose units are all dead gets weight 0.
-    """
-    mask = as_point_mask(points, mask)
-    alive = mask.to(points.dtype)
-    centre = masked_centre(points, alive)
-    features = point_features((points - centre) * alive[..., None])
-    weights, means, cov, _ = _m_step(features, resp.to(points.dtype) * alive[..., None], reg_covar)
-    return weights, means + centre, cov
-
-
 def point_features(x: torch.Tensor) -> torch.Tensor:
     """(B, N, 6) features [x², xy, y², x, y, 1] of (B, N, 2) points.
 
@@ -156,15 +135,19 @@ def fit_gmm(
     max_iter: int = 100,
     reg_covar: float = 1e-6,
     init: GaussianMixtureFit | tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None,
+    init_responsibilities: torch.Tensor | None = None,
     rng: BatchRandom | None = None,
     seed: int = 0,
 ) -> GaussianMixtureFit:
     """Fit a K-component full-covariance mixture to each environment's alive 2-D points.
 
-    points (B, N, 2); mask (B, N) bool (alive). `init` warm-starts EM from previous
-    (weights, means, covariances); otherwise k-means++ (seeded from `rng`, one stream per
-    environment, or `seed`) then Lloyd give the starting responsibilities. Environments
-    that have converged drop out of later iterations.
+    points (B, N, 2); mask (B, N) bool (alive). Starting point, first that is given:
+    * `init_responsibilities` (B, N, K): soft assignments of these same points from an
+      earlier fit (the previous decision step's `responsibilities`: units keep their
+      identity, so each component starts where its units are now);
+    * `init`: previous (weights, means, covariances);
+    * k-means++ (seeded from `rng`, one stream per environment, or `seed`) then Lloyd.
+    Environments that have converged drop out of later iterations.
     """
     if points.dim() != 3 or points.shape[-1] != 2:
         raise ValueError(f"points must be (B, N, 2), got shape {tuple(points.shape)}")
@@ -180,7 +163,15 @@ def fit_gmm(
     x = (points - centre) * alive[..., None]
     features = point_features(x)
 
-    if init is None:
+    if init_responsibilities is not None:
+        if init_responsibilities.shape != (*points.shape[:2], n_components):
+            raise ValueError(
+                f"init_responsibilities must have shape {(*points.shape[:2], n_components)}, "
+                f"got {tuple(init_responsibilities.shape)}"
+            )
+        resp = init_responsibilities.to(dtype) * alive[..., None]
+        weights, means, cov, mass = _m_step(features, resp, reg_covar)
+    elif init is None:
         # Like scikit-learn, start from k-means; one Lloyd pass after k-means++ is enough
         # for EM to take over (it gave the same median fit quality in our comparison).
         k = usable.clamp_min(1)

@@ -37,10 +37,15 @@ def fit_gmm_sklearn(
     max_iter: int = 100,
     reg_covar: float = 1e-6,
     init: GaussianMixtureFit | None = None,
+    init_responsibilities: torch.Tensor | None = None,
     rng: BatchRandom | None = None,
     seed: int = 0,
 ) -> GaussianMixtureFit:
-    """`fit_gmm` computed with scikit-learn, one environment at a time (no warm start)."""
+    """`fit_gmm` computed with scikit-learn, one environment at a time.
+
+    No warm start: `init` and `init_responsibilities` are accepted for the common
+    interface and ignored (every fit starts from seeded k-means++).
+    """
     mask = as_point_mask(points, mask)
     num_envs = points.shape[0]
     data = points.detach().cpu().double().numpy()

@@ -119,6 +119,23 @@ def test_warm_start_converges_fast_to_the_same_fit():
     )
 
 
+def test_warm_start_from_responsibilities_follows_moving_blobs():
+    """Units move with their blob: carried responsibilities track them, stale parameters lag."""
+    cold = fit_gmm(SWARMS, seed=0)
+    blob = cold.responsibilities.argmax(-1)
+    velocity = torch.randn(16, 3, 2, generator=torch.Generator().manual_seed(1))
+    velocity = velocity * SWARMS.std(1, keepdim=True) * 0.5
+    moved = SWARMS + torch.gather(velocity, 1, blob[..., None].expand(-1, -1, 2))
+    carried = fit_gmm(moved, init_responsibilities=cold.responsibilities)
+    stale = fit_gmm(moved, init=cold)
+    fresh = fit_gmm(moved, seed=0)
+    assert carried.n_iter <= fresh.n_iter
+    assert carried.mean_log_likelihood.mean() > stale.mean_log_likelihood.mean() + 0.05
+    assert carried.mean_log_likelihood.mean() > fresh.mean_log_likelihood.mean() - 0.02
+    with pytest.raises(ValueError, match="init_responsibilities must have shape"):
+        fit_gmm(moved, init_responsibilities=cold.responsibilities[:, :, :2])
+
+
 def test_kmeans_warm_start():
     cold = kmeans(SWARMS, 3, seed=0)
     warm = kmeans(SWARMS, 3, init=cold.centroids)
