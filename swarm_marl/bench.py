@@ -141,17 +141,26 @@ def random_blob_swarms(count: int, points: int = 100, seed: int = 0) -> torch.Te
 
 @dataclass
 class StatsBenchRow:
-    """One statistic at one batch size: seconds per batch for torch and scikit-learn."""
+    """One statistic at one batch size: seconds per batch for torch and scikit-learn.
+
+    scikit-learn is timed single-threaded (its fastest setting on 100-point swarms, and
+    what the reference backend uses) and with its default threads.
+    """
 
     name: str
     num_envs: int
     torch_seconds: float
     sklearn_seconds: float  # the per-environment loop, extrapolated from `sklearn_measured`
     sklearn_measured: int
+    sklearn_default_seconds: float  # the same loop with scikit-learn's default threads
 
     @property
     def speedup(self) -> float:
         return self.sklearn_seconds / self.torch_seconds
+
+    @property
+    def speedup_default(self) -> float:
+        return self.sklearn_default_seconds / self.torch_seconds
 
 
 def _best_time(call: Callable[[], Any], repeats: int) -> float:
@@ -165,20 +174,33 @@ def _best_time(call: Callable[[], Any], repeats: int) -> float:
     return best
 
 
+_STATISTICS = {  # name: (torch function, scikit-learn function, keyword arguments)
+    "fit_gmm": (fit_gmm, fit_gmm_sklearn, {}),
+    "kmeans": (kmeans, kmeans_sklearn, {"k": 3}),
+}
+
+
 def _single_swarm_rows(points: int, swarms: int = 32) -> list[StatsBenchRow]:
     """B = 1 rows: mean seconds per fit over `swarms` different swarms, one at a time."""
     singles = list(random_blob_swarms(swarms, points, seed=1).float().split(1))
-    cases = {
-        "fit_gmm": (fit_gmm, fit_gmm_sklearn, {}),
-        "kmeans": (kmeans, kmeans_sklearn, {"k": 3}),
-    }
     rows = []
-    for name, (ours, reference, kwargs) in cases.items():
+    for name, (ours, reference, kwargs) in _STATISTICS.items():
         torch_seconds = _best_time(lambda f=ours, kw=kwargs: [f(x, **kw) for x in singles], 3)
-        sklearn_seconds = _best_time(
-            lambda f=reference, kw=kwargs: [f(x, **kw) for x in singles], 3
+        sklearn_seconds = [
+            _best_time(
+                lambda f=reference, kw=kwargs, one=one: [
+                    f(x, **kw, single_thread=one) for x in singles
+                ],
+                3,
+            )
+            / swarms
+            for one in (True, False)
+        ]
+        rows.append(
+            StatsBenchRow(
+                name, 1, torch_seconds / swarms, sklearn_seconds[0], 1, sklearn_seconds[1]
+            )
         )
-        rows.append(StatsBenchRow(name, 1, torch_seconds / swarms, sklearn_seconds / swarms, 1))
     return rows
 
 
@@ -199,14 +221,22 @@ def benchmark_stats(
         data = random_blob_swarms(num_envs, points, seed=num_envs).float()
         measured = min(num_envs, sklearn_envs)
         subset = data[:measured]
-        cases = {
-            "fit_gmm": (lambda d=data: fit_gmm(d), lambda s=subset: fit_gmm_sklearn(s)),
-            "kmeans": (lambda d=data: kmeans(d, 3), lambda s=subset: kmeans_sklearn(s, 3)),
-        }
-        for name, (ours, reference) in cases.items():
-            torch_seconds = _best_time(ours, 3)
-            sklearn_seconds = _best_time(reference, 1) * num_envs / measured
-            rows.append(StatsBenchRow(name, num_envs, torch_seconds, sklearn_seconds, measured))
+        for name, (ours, reference, kwargs) in _STATISTICS.items():
+            torch_seconds = _best_time(lambda f=ours, kw=kwargs, d=data: f(d, **kw), 3)
+            sklearn_seconds = [
+                _best_time(
+                    lambda f=reference, kw=kwargs, s=subset, one=one: f(s, **kw, single_thread=one),
+                    1,
+                )
+                * num_envs
+                / measured
+                for one in (True, False)
+            ]
+            rows.append(
+                StatsBenchRow(
+                    name, num_envs, torch_seconds, sklearn_seconds[0], measured, sklearn_seconds[1]
+                )
+            )
     return rows
 
 

@@ -215,7 +215,9 @@ def _bench_engine(args: argparse.Namespace) -> None:
 
 def _bench_stats(args: argparse.Namespace) -> None:
     table = Table(title="swarm statistics on random 1-3 blob swarms of 100 units (best of runs)")
-    for column in ("statistic", "B", "torch ms", "sklearn ms", "speed-up", "fits/s torch"):
+    columns = ("statistic", "B", "torch ms", "sklearn ms", "speed-up")
+    columns += ("sklearn ms, default threads", "speed-up", "fits/s torch")
+    for column in columns:
         table.add_column(column, justify="left" if column == "statistic" else "right")
     for row in benchmark_stats(args.stats_sizes):
         note = (
@@ -229,12 +231,15 @@ def _bench_stats(args: argparse.Namespace) -> None:
             f"{1e3 * row.torch_seconds:.2f}",
             f"{1e3 * row.sklearn_seconds:.1f}{note}",
             f"{row.speedup:.1f}x",
+            f"{1e3 * row.sklearn_default_seconds:.1f}{note}",
+            f"{row.speedup_default:.1f}x",
             f"{row.num_envs / row.torch_seconds:,.0f}",
         )
     console.print(table)
     console.print(
-        "sklearn column: GaussianMixture / KMeans(n_init=1) looped over the batch; for large B "
-        "the loop is timed on 64 swarms and scaled (xN)."
+        "sklearn columns: GaussianMixture / KMeans(n_init=1) looped over the batch, with one "
+        "thread (the reference backend's setting, fastest at this size) and with scikit-learn's "
+        "default threads; for large B the loop is timed on 64 swarms and scaled (xN)."
     )
 
 

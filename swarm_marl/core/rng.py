@@ -42,11 +42,17 @@ def mix32_int(x: int) -> int:
     return x ^ (x >> 16)
 
 
-def derive_keys(seed: int, stream_ids: Sequence[int], salt: int = 0) -> list[int]:
-    """32-bit keys for streams `stream_ids` from one integer seed (any size of int)."""
-    base = mix32_int((seed & MASK32) ^ mix32_int((seed >> 32) & MASK32))
-    salt_mix = mix32_int(salt)
-    return [mix32_int(mix32_int(base ^ mix32_int(i * GOLDEN + 1)) ^ salt_mix) for i in stream_ids]
+def derive_keys(seed: int | Sequence[int], stream_ids: torch.Tensor, salt: int = 0) -> torch.Tensor:
+    """int64 32-bit keys of streams `stream_ids` from an integer seed (any size of int).
+
+    `seed` is one int for every stream, or one int per stream.
+    """
+    seeds = [seed] if isinstance(seed, int) else list(seed)
+    halves = [[s & MASK32 for s in seeds], [(s >> 32) & MASK32 for s in seeds]]
+    low, high = torch.tensor(halves, dtype=torch.int64, device=stream_ids.device)
+    base = mix32(low ^ mix32(high))
+    stream = mix32(stream_ids.to(torch.int64) * GOLDEN + 1)
+    return mix32(mix32(base ^ stream) ^ mix32_int(salt))
 
 
 def _hash(keys: torch.Tensor, counters: torch.Tensor, elements: torch.Tensor) -> torch.Tensor:
@@ -79,13 +85,13 @@ class BatchRandom:
         """Re-key `env_ids` (all by default): from one int, or one int per environment."""
         ids = self._ids(env_ids)
         if isinstance(seed, int):
-            keys = derive_keys(seed, ids.tolist(), self.salt)
+            keys = derive_keys(seed, ids, self.salt)
         else:
             seeds = [int(s) for s in seed]
             if len(seeds) != len(ids):
                 raise ValueError(f"seed: got {len(seeds)} seeds for {len(ids)} environments")
-            keys = [derive_keys(s, [0], self.salt)[0] for s in seeds]
-        self.keys[ids] = torch.tensor(keys, dtype=torch.int64, device=self.device)
+            keys = derive_keys(seeds, torch.zeros_like(ids), self.salt)
+        self.keys[ids] = keys
         self.counters[ids] = 0
 
     def get_state(self) -> dict[str, torch.Tensor]:

@@ -87,6 +87,11 @@ def _log_density_coefficients(
     return torch.stack([-0.5 * pxx, -pxy, -0.5 * pyy, px_mu, py_mu, constant], dim=1)
 
 
+def _exp_floor(dtype: torch.dtype) -> float:
+    """Smallest argument whose exp is still a normal number of `dtype` (not subnormal)."""
+    return math.log(torch.finfo(dtype).tiny) + 0.5
+
+
 def _e_step(
     features: torch.Tensor, alive: torch.Tensor, coefficients: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
@@ -98,7 +103,12 @@ def _e_step(
     log_prob = features @ coefficients  # (B, N, K)
     # floors keep rows with no enabled component (an empty swarm) finite: resp 0
     peak = log_prob.amax(dim=-1, keepdim=True).clamp_min_(torch.finfo(log_prob.dtype).min)
-    scaled = (log_prob - peak).exp_()
+    # exp of arguments whose result underflows takes a slow path (30-60x slower on x86):
+    # clamp them to the smallest normal result, then zero what is within twice of it, so
+    # they give exactly 0 (disabled components too) and nothing above ~4e-38 changes.
+    floor = _exp_floor(log_prob.dtype)
+    scaled = (log_prob - peak).clamp_min_(floor).exp_()
+    scaled = torch.nn.functional.threshold_(scaled, 2.0 * math.exp(floor), 0.0)
     total = scaled.sum(dim=-1, keepdim=True).clamp_min_(torch.finfo(log_prob.dtype).tiny)
     resp = scaled.div_(total).mul_(alive[..., None])
     norm = (peak + total.log()).squeeze(-1)

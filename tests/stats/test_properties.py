@@ -175,3 +175,38 @@ def test_kmeans_mixes_warm_and_cold_starts(backend):
 def test_bad_input_is_rejected_clearly(call, message):
     with pytest.raises(ValueError, match=message):
         call()
+
+
+def test_responsibilities_have_no_subnormals_and_empty_components_get_exact_zeros():
+    """Underflowing exp must give exact zeros, not subnormals (30-60x slower arithmetic)."""
+    from swarm_marl.stats.mixture import GaussianMixtureFit, responsibilities
+
+    # two components 1 apart with std 0.05: log-odds run linearly over [-200, 200] along
+    # the points, so many points fall where exp(log-odds) would be subnormal
+    points = torch.stack([torch.linspace(0, 1, 1000), torch.zeros(1000)], -1)[None]
+    fit = GaussianMixtureFit(
+        weights=torch.tensor([[0.5, 0.5, 0.0]]),
+        means=torch.tensor([[[0.0, 0.0], [1.0, 0.0], [0.5, 0.0]]]),
+        covariances=torch.eye(2).expand(1, 3, 2, 2) * 0.05**2,
+        mean_log_likelihood=torch.zeros(1),
+        n_iter=0,
+        converged=torch.ones(1, dtype=torch.bool),
+    )
+    resp = responsibilities(fit, points)
+    tiny = torch.finfo(resp.dtype).tiny
+    assert not ((resp != 0) & (resp < tiny)).any()
+    assert (resp[0, :, 0] == 0).sum() > 100 and (resp[0, :, 2] == 0).all()
+    torch.testing.assert_close(resp.sum(-1), torch.ones(1, 1000))
+    fitted = fit_gmm(points, seed=0)  # the fitted mixture's responsibilities too
+    r = fitted.responsibilities
+    assert not ((r != 0) & (r < tiny)).any()
+
+
+def test_sklearn_reference_gives_the_same_result_single_threaded_or_not():
+    swarms = SWARMS[:4].double()
+    one, default = (fit_gmm_sklearn(swarms, seed=0, single_thread=flag) for flag in (True, False))
+    torch.testing.assert_close(one.means, default.means)
+    km_one, km_default = (
+        kmeans_sklearn(swarms, 3, seed=0, single_thread=flag) for flag in (True, False)
+    )
+    assert torch.equal(km_one.labels, km_default.labels)
