@@ -53,11 +53,9 @@ def responsibilities(
     alive = mask.to(points.dtype)
     centre = masked_centre(points, alive)
     features = point_features((points - centre) * alive[..., None])
-    enabled = fit.weights > 0
-    coefficients = _log_density_coefficients(
-        fit.weights, fit.means - centre, fit.covariances, enabled
-    )
-    resp, _ = _e_step(features, alive, coefficients)
+    params = _pack(fit.weights, fit.means - centre, fit.covariances)
+    coefficients = _log_density_coefficients(params, fit.weights > 0)
+    resp, _ = _e_step(features, alive[..., None], coefficients)
     return resp
 
 
@@ -71,20 +69,33 @@ def point_features(x: torch.Tensor) -> torch.Tensor:
     return torch.stack([px * px, px * py, py * py, px, py, torch.ones_like(px)], dim=-1)
 
 
-def _log_density_coefficients(
-    weights: torch.Tensor, means: torch.Tensor, cov: torch.Tensor, enabled: torch.Tensor
-) -> torch.Tensor:
+def _pack(weights: torch.Tensor, means: torch.Tensor, cov: torch.Tensor) -> torch.Tensor:
+    """(B, K, 6) parameters `[w, μx, μy, σxx, σxy, σyy]`: one tensor, so EM updates cost
+    one op per step instead of one per parameter."""
+    flat = cov.flatten(-2)  # (B, K, 4): σxx, σxy, σyx, σyy
+    return torch.cat([weights[..., None], means, flat[..., :2], flat[..., 3:]], dim=-1)
+
+
+def _unpack(params: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Weights (B, K), means (B, K, 2) and covariances (B, K, 2, 2) of packed parameters."""
+    sxy = params[..., 4:5]
+    cov = torch.cat([params[..., 3:5], sxy, params[..., 5:6]], dim=-1).unflatten(-1, (2, 2))
+    return params[..., 0], params[..., 1:3], cov
+
+
+def _log_density_coefficients(params: torch.Tensor, enabled: torch.Tensor) -> torch.Tensor:
     """(B, 6, K) coefficients: features @ coefficients = log(w_k N(x | μ_k, Σ_k))."""
-    a, b, c = cov[..., 0, 0], cov[..., 0, 1], cov[..., 1, 1]  # (B, K)
-    det = (a * c - b * b).clamp_min(torch.finfo(cov.dtype).tiny)
-    pxx, pxy, pyy = c / det, -b / det, a / det  # precision matrix
-    mx, my = means[..., 0], means[..., 1]
-    px_mu, py_mu = pxx * mx + pxy * my, pxy * mx + pyy * my
+    weights, mx, my, a, b, c = params.unbind(-1)  # (B, K) each
+    det = (a * c - b * b).clamp_min_(torch.finfo(params.dtype).tiny)
+    inv_det = det.reciprocal()
+    pxx, q, pyy = c * inv_det, b * inv_det, a * inv_det  # precision [[pxx, -q], [-q, pyy]]
+    px_mu, py_mu = pxx * mx - q * my, pyy * my - q * mx
     log_w = torch.where(
-        enabled, torch.log(weights.clamp_min(torch.finfo(cov.dtype).tiny)), -torch.inf
+        enabled, weights.clamp_min(torch.finfo(params.dtype).tiny).log_(), -torch.inf
     )
-    constant = -0.5 * (mx * px_mu + my * py_mu) - 0.5 * torch.log(det) - _LOG_2PI + log_w
-    return torch.stack([-0.5 * pxx, -pxy, -0.5 * pyy, px_mu, py_mu, constant], dim=1)
+    quadratic = (mx * px_mu).add_(my * py_mu).add_(det.log_())
+    constant = log_w.sub_(quadratic.mul_(0.5)).sub_(_LOG_2PI)
+    return torch.stack([pxx * -0.5, q, pyy * -0.5, px_mu, py_mu, constant], dim=1)
 
 
 def _exp_floor(dtype: torch.dtype) -> float:
@@ -99,8 +110,9 @@ def _e_step(
 
     A hand-rolled log-sum-exp that reuses its exponentials for the responsibilities
     (torch.logsumexp plus a second exp costs twice as much for small K).
+    `alive` (B, N, 1): 1.0 alive, 0.0 dead.
     """
-    log_prob = features @ coefficients  # (B, N, K)
+    log_prob = torch.bmm(features, coefficients)  # (B, N, K)
     # floors keep rows with no enabled component (an empty swarm) finite: resp 0
     peak = log_prob.amax(dim=-1, keepdim=True).clamp_min_(torch.finfo(log_prob.dtype).min)
     # exp of arguments whose result underflows takes a slow path (30-60x slower on x86):
@@ -110,30 +122,26 @@ def _e_step(
     scaled = (log_prob - peak).clamp_min_(floor).exp_()
     scaled = torch.nn.functional.threshold_(scaled, 2.0 * math.exp(floor), 0.0)
     total = scaled.sum(dim=-1, keepdim=True).clamp_min_(torch.finfo(log_prob.dtype).tiny)
-    resp = scaled.div_(total).mul_(alive[..., None])
-    norm = (peak + total.log()).squeeze(-1)
-    mean_ll = (torch.where(alive > 0, norm, 0.0)).sum(1) / alive.sum(1).clamp_min(1)
-    return resp, mean_ll
+    resp = scaled.div_(total).mul_(alive)
+    norm = peak.add_(total.log_()).mul_(alive)  # finite (floored), so dead rows give 0
+    return resp, norm.sum((1, 2)) / alive.sum((1, 2)).clamp_min(1)
 
 
 def _m_step(
     features: torch.Tensor, resp: torch.Tensor, reg_covar: float
-) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-    """Weights (B, K), means (B, K, 2), covariances (B, K, 2, 2) and masses (B, K)."""
-    moments = resp.transpose(1, 2) @ features  # (B, K, 6): Σr·[x², xy, y², x, y, 1]
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Packed parameters (B, K, 6) (see `_pack`) and masses (B, K) from responsibilities."""
+    moments = torch.bmm(resp.transpose(1, 2), features)  # (B, K, 6): Σr·[x², xy, y², x, y, 1]
     mass = moments[..., 5]
-    safe = mass.clamp_min(torch.finfo(features.dtype).tiny)[..., None]
-    mean_moments = moments[..., :5] / safe
-    means = mean_moments[..., 3:5]
-    mx, my = means[..., 0], means[..., 1]
-    sxx = (mean_moments[..., 0] - mx * mx).clamp_min(0.0) + reg_covar
-    syy = (mean_moments[..., 2] - my * my).clamp_min(0.0) + reg_covar
-    sxy = mean_moments[..., 1] - mx * my
-    limit = torch.sqrt(sxx * syy) * (1 - 1e-6)  # keep Σ positive definite under rounding
-    sxy = torch.maximum(torch.minimum(sxy, limit), -limit)
-    cov = torch.stack([torch.stack([sxx, sxy], -1), torch.stack([sxy, syy], -1)], -2)
-    weights = mass / mass.sum(1, keepdim=True).clamp_min(torch.finfo(features.dtype).tiny)
-    return weights, means, cov, mass
+    tiny = torch.finfo(features.dtype).tiny
+    mean_moments = moments / mass.clamp_min(tiny)[..., None]
+    xx, xy, yy, mx, my, _ = mean_moments.unbind(-1)
+    sxx = (xx - mx * mx).clamp_min_(0.0).add_(reg_covar)
+    syy = (yy - my * my).clamp_min_(0.0).add_(reg_covar)
+    limit = (sxx * syy).sqrt_().mul_(1 - 1e-6)  # keep Σ positive definite under rounding
+    sxy = torch.clamp(xy - mx * my, -limit, limit)
+    weights = mass / mass.sum(1, keepdim=True).clamp_min(tiny)
+    return torch.stack([weights, mx, my, sxx, sxy, syy], dim=-1), mass
 
 
 def fit_gmm(
@@ -180,61 +188,59 @@ def fit_gmm(
                 f"got {tuple(init_responsibilities.shape)}"
             )
         resp = init_responsibilities.to(dtype) * alive[..., None]
-        weights, means, cov, mass = _m_step(features, resp, reg_covar)
+        params, mass = _m_step(features, resp, reg_covar)
     elif init is None:
         # Like scikit-learn, start from k-means; one Lloyd pass after k-means++ is enough
         # for EM to take over (it gave the same median fit quality in our comparison).
         k = usable.clamp_min(1)
         clusters = kmeans(points, k, mask, max_iter=1, tol=tol, rng=rng, seed=seed)
         one_hot = torch.nn.functional.one_hot(clusters.labels, n_components).to(dtype)
-        weights, means, cov, mass = _m_step(features, one_hot * alive[..., None], reg_covar)
+        params, mass = _m_step(features, one_hot * alive[..., None], reg_covar)
     else:
         weights, means, cov = (
             (init.weights, init.means, init.covariances)
             if isinstance(init, GaussianMixtureFit)
             else init
         )
-        weights, means, cov = weights.to(dtype), means.to(dtype) - centre, cov.to(dtype)
-        mass = weights * count[:, None]
+        params = _pack(weights.to(dtype), means.to(dtype) - centre, cov.to(dtype))
+        mass = params[..., 0] * count[:, None]
     enabled = enabled & (mass > 0)
 
     # Working set of environments still iterating, compacted only when at most half of
     # it is still active (few copies); members that have converged keep their parameters.
     converged = count == 0  # nothing to fit
     work = torch.nonzero(~converged).squeeze(1)
-    params = (weights[work], means[work], cov[work], enabled[work])
-    data = (features[work], alive[work])
+    state = (params[work], enabled[work])
+    alive_column = alive[..., None]  # (B, N, 1)
+    data = (features[work], alive_column[work])
     previous = torch.full((len(work),), -torch.inf, dtype=dtype, device=device)
     active = torch.ones(len(work), dtype=torch.bool, device=device)
     n_iter = 0
     for n_iter in range(1, max_iter + 1):  # noqa: B007  (n_iter is reported)
         if work.numel() == 0:
             break
-        resp, mean_ll = _e_step(*data, _log_density_coefficients(*params))
-        new_w, new_m, new_c, mass = _m_step(data[0], resp, reg_covar)
-        w, m, c, on = params
-        params = (
-            torch.where(active[:, None], new_w, w),
-            torch.where(active[:, None, None], new_m, m),
-            torch.where(active[:, None, None, None], new_c, c),
-            on & ((mass > 1e-6) | ~active[:, None]),
+        resp, mean_ll = _e_step(*data, _log_density_coefficients(*state))
+        new_params, mass = _m_step(data[0], resp, reg_covar)
+        state = (
+            torch.where(active[:, None, None], new_params, state[0]),
+            state[1] & ((mass > 1e-6) | ~active[:, None]),
         )
         finished = (mean_ll - previous).abs() < tol
         previous = torch.where(active, mean_ll, previous)
         active = active & ~finished
         remaining = int(active.sum())
         if remaining * 2 <= len(work):
-            weights[work], means[work], cov[work], enabled[work] = params
+            params[work], enabled[work] = state
             converged[work[~active]] = True
             work, previous = work[active], previous[active]
-            params = tuple(p[active] for p in params)
+            state = tuple(p[active] for p in state)
             data = tuple(d[active] for d in data)
             active = active[active]
-    weights[work], means[work], cov[work], enabled[work] = params
+    params[work], enabled[work] = state
     converged[work[~active]] = True
 
-    coefficients = _log_density_coefficients(weights, means, cov, enabled)
-    resp, mean_ll = _e_step(features, alive, coefficients)
+    resp, mean_ll = _e_step(features, alive_column, _log_density_coefficients(params, enabled))
+    weights, means, cov = _unpack(params)
     mean_ll = torch.where(count > 0, mean_ll, 0.0)
     return canonical_fit(
         points,
