@@ -319,10 +319,16 @@ def _apply_events(
     leaked = torch.zeros_like(adv_alive)
     flat_leak_at = leak_at.flatten()
 
-    active_substeps = torch.unique(torch.cat([sub, flat_leak_at[flat_leak_at < substeps]]))
-    for step in active_substeps.tolist():
-        now = sub == step
-        if now.any():
+    # Contacts sorted by substep, so each substep's contacts are one slice (no masks).
+    order = torch.argsort(sub, stable=True)
+    adv_key, com_key, dist_sq = adv_key[order], com_key[order], dist_sq[order]
+    kill_roll, lethal_roll = kill_roll[order], lethal_roll[order]
+    per_substep = torch.bincount(sub, minlength=substeps).tolist()
+    ends = [sum(per_substep[: step + 1]) for step in range(substeps)]
+    leak_substeps = set(flat_leak_at[flat_leak_at < substeps].unique().tolist())
+    for step in range(substeps):
+        if per_substep[step]:
+            now = slice(ends[step] - per_substep[step], ends[step])
             a_key, c_key, d_sq = adv_key[now], com_key[now], dist_sq[now]
             active = adv_alive[a_key] & com_alive[c_key]
             success = active & kill_roll[now]
@@ -340,9 +346,10 @@ def _apply_events(
             destroyed |= lethal & ~expended
             adv_alive &= ~killed
             com_alive &= ~(lethal | expended)
-        leaking = adv_alive & (flat_leak_at == step)
-        leaked |= leaking
-        adv_alive &= ~leaking
+        if step in leak_substeps:
+            leaking = adv_alive & (flat_leak_at == step)
+            leaked |= leaking
+            adv_alive &= ~leaking
 
     def count(flags: torch.Tensor, size: int) -> torch.Tensor:
         return flags.view(num_envs, size).sum(dim=1)
