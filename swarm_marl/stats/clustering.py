@@ -200,7 +200,7 @@ def kmeans(
     sq_norms = (x * x).sum(-1)
     tol_abs = tol * (sq_norms.sum(1) / count.clamp_min(1)) / dim  # tol × mean feature variance
 
-    if rng is None:
+    if rng is None and (init is None or warm is not None):  # only cold starts draw
         rng = BatchRandom(num_envs, points.device, seed=seed)
     if init is None:
         centroids = kmeans_plus_plus(x, mask, k_max, rng, point_uniforms(points))
