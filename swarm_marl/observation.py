@@ -18,9 +18,9 @@ Positions are divided by the map width (x) and height (y), so the map spans
 canonical order (by μx). The GMM is warm-started from the previous decision step and
 cold-started (seeded k-means++) after a reset. The warm start carries each unit's
 previous responsibilities over to its new position (one M-step), so components move
-with their units. Empty components and swarms follow the
-encoding of `swarm_marl.stats.mixture` (weight 0, mean at the swarm centroid or the
-map centre, covariance = the floor), so the vector is always finite and inside
+with their units. Empty components and swarms follow the encoding of
+`swarm_marl.stats.mixture` (weight 0, mean at the swarm centroid or the map centre,
+covariance = the floor), so the vector is always finite and inside
 `observation_bounds`.
 """
 
