@@ -30,6 +30,7 @@ depend on which other pairs happened to be examined.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from itertools import accumulate
 
 import torch
 
@@ -324,7 +325,7 @@ def _apply_events(
     adv_key, com_key, dist_sq = adv_key[order], com_key[order], dist_sq[order]
     kill_roll, lethal_roll = kill_roll[order], lethal_roll[order]
     per_substep = torch.bincount(sub, minlength=substeps).tolist()
-    ends = [sum(per_substep[: step + 1]) for step in range(substeps)]
+    ends = list(accumulate(per_substep))
     leak_substeps = set(flat_leak_at[flat_leak_at < substeps].unique().tolist())
     for step in range(substeps):
         if per_substep[step]:

@@ -21,6 +21,10 @@ def test_normal_moments_and_no_correlation_between_envs():
     assert abs(z.std().item() - 1) < 0.02
     corr = torch.corrcoef(z)[0, 1].item()
     assert abs(corr) < 0.02
+    # both Box-Muller outputs are used: the cosine and sine halves are uncorrelated too
+    assert abs(torch.corrcoef(z[0].view(2, -1))[0, 1].item()) < 0.02
+    odd = rng.normal((5, 3))  # an odd count drops the last sine
+    assert odd.shape == (2, 5, 3) and torch.isfinite(odd).all()
 
 
 def test_same_seed_same_numbers_and_streams_do_not_depend_on_batch_size():
