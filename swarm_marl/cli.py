@@ -12,6 +12,7 @@ from pathlib import Path
 
 import torch
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from swarm_marl.adversaries import available_strategies
@@ -25,8 +26,10 @@ from swarm_marl.bench import (
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
+from swarm_marl.files import FileWriteError
 from swarm_marl.paths import available_names
 from swarm_marl.train.checkpoint import CheckpointError
+from swarm_marl.train.run_folder import RunFolderError
 
 console = Console(width=max(120, Console().width))
 
@@ -101,28 +104,30 @@ def _play(args: argparse.Namespace) -> int:
 def _train(args: argparse.Namespace) -> int:
     from swarm_marl.train import load_run_config, train
     from swarm_marl.train.config import load_saved_run_config
+    from swarm_marl.train.run_folder import default_run_dir
 
     if args.resume:
         run_dir = Path(args.resume)
         config = load_saved_run_config(run_dir, args.set)
     else:
         config = load_run_config(args.curriculum, args.agent, args.set)
-        stamp = time.strftime("%Y%m%d-%H%M%S")
-        run_dir = Path(
-            args.run_dir
-            or Path("runs")
-            / f"{config.curriculum.name}-{config.agent.name}-seed{config.seed}-{stamp}"
+        run_dir = (
+            Path(args.run_dir)
+            if args.run_dir
+            else default_run_dir(config.curriculum.name, config.agent.name, config.seed)
         )
     console.print(
-        f"run folder: {run_dir}  ({config.total_frames:,} frames, "
-        f"{len(config.curriculum.stages)} stages, agent {config.agent.name})"
+        f"run folder: {escape(str(run_dir))}  ({config.total_frames:,} frames, "
+        f"{len(config.curriculum.stages)} stages, agent {escape(config.agent.name)})"
     )
     start = time.perf_counter()
-    result = train(config, run_dir, resume=bool(args.resume), console=console)
+    result = train(
+        config, run_dir, resume=bool(args.resume), console=console, overwrite=args.overwrite
+    )
     elapsed = time.perf_counter() - start
     if result.interrupted:
-        console.print(f"resume with: swarm-marl train --resume {run_dir}")
-        return 130
+        console.print(f"resume with: swarm-marl train --resume {escape(str(run_dir))}")
+        return result.exit_code or 130
     rows = {}
     stage = config.curriculum.stages[result.stage]
     for name in stage.scenarios:
@@ -352,6 +357,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--run-dir", default=None, help="run folder (default: runs/<name>-...)")
     train.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
+    train.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start over in a --run-dir that already holds a run (deletes its files)",
+    )
     train.set_defaults(func=_train)
 
     evaluate = sub.add_parser("eval", help="evaluate a checkpoint (deterministic policy)")
@@ -387,8 +397,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         console.print(f"[red]configuration error:[/red]\n{exc}")
         return 2
     except CheckpointError as exc:
-        console.print(f"[red]checkpoint error:[/red] {exc}")
+        console.print(f"[red]checkpoint error:[/red] {escape(str(exc))}")
         return 2
+    except RunFolderError as exc:
+        console.print(f"[red]run folder error:[/red] {escape(str(exc))}")
+        return 2
+    except FileWriteError as exc:
+        console.print(f"[red]write error:[/red] {escape(str(exc))}")
+        return 1
     except KeyboardInterrupt:
         console.print("interrupted")
         return 130

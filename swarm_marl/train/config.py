@@ -18,7 +18,7 @@ from swarm_marl.config.loading import (
     read_yaml,
     validate_config,
 )
-from swarm_marl.config.schema import PositiveFloat, Probability, Section
+from swarm_marl.config.schema import Name, PositiveFloat, Probability, Section, safe_name
 from swarm_marl.paths import available_names, resolve_config_path
 
 PositiveInt = Annotated[int, Field(ge=1)]
@@ -78,7 +78,7 @@ class CollectorConfig(Section):
 class AgentConfig(Section):
     """A TD3 commander preset (`agents/<name>.yaml`)."""
 
-    name: str = "td3"
+    name: Name = "td3"
     description: str = ""
     network: NetworkConfig = NetworkConfig()
     optim: OptimConfig = OptimConfig()
@@ -105,7 +105,7 @@ class PromotionConfig(Section):
 
 
 class StageConfig(Section):
-    name: str
+    name: Name
     scenarios: Annotated[dict[str, PositiveFloat], Field(min_length=1)]
     """Scenario name or path -> weight (share of the environments)."""
     overrides: dict[str, list[str]] = Field(default_factory=dict)
@@ -124,7 +124,7 @@ class StageConfig(Section):
 class CurriculumConfig(Section):
     """`curricula/<name>.yaml`: ordered stages and the run's budgets."""
 
-    name: str = "curriculum"
+    name: Name = "curriculum"
     description: str = ""
     total_frames: PositiveInt = 100_000
     """Frame budget of the whole run (over all stages)."""
@@ -162,7 +162,7 @@ def _load_named(folder: str, name_or_path: str | Path) -> dict[str, Any]:
         kind = "agent" if folder == "agents" else "curriculum"
         raise ConfigError(f"unknown {kind} {str(name_or_path)!r}; available: {names}")
     data = read_yaml(path)
-    data.setdefault("name", path.stem)
+    data.setdefault("name", safe_name(path.stem))
     return data
 
 

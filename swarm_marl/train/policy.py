@@ -8,10 +8,11 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
+from swarm_marl.config import ScenarioConfig
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.train.builders import ACTION, OBSERVATION, make_actor, stage_scenario_config
-from swarm_marl.train.checkpoint import CheckpointError, load_checkpoint
-from swarm_marl.train.config import RunConfig
+from swarm_marl.train.builders import ACTION, OBSERVATION, make_actor
+from swarm_marl.train.checkpoint import CheckpointError, load_policy_file
+from swarm_marl.train.config import AgentConfig
 
 
 class PolicyCommander:
@@ -29,16 +30,29 @@ class PolicyCommander:
         return self.actor(td).get(ACTION)[:, 0]
 
 
-def load_policy(path: str | Path) -> tuple[PolicyCommander, RunConfig, dict]:
-    """Rebuild the actor of a checkpoint (a file or a run folder)."""
-    payload = load_checkpoint(path)
+def actor_from_policy_file(payload: dict) -> TensorDictModule:
+    """Rebuild the (frozen, eval-mode) actor stored in a loaded policy file."""
     try:
-        config = RunConfig.model_validate(payload["config"])
-        actor = make_actor(config.agent, stage_scenario_config(config.curriculum.stages[0]))
+        agent = AgentConfig.model_validate(payload["agent"])
+        scenario = ScenarioConfig.model_validate(payload["scenario"])
+        actor = make_actor(agent, scenario)
         actor.load_state_dict(payload["actor"])
     except (KeyError, RuntimeError, ValueError) as exc:
         raise CheckpointError(
-            f"{path}: checkpoint does not match this version's actor ({str(exc).splitlines()[0]})"
+            f"policy does not match this version's actor ({str(exc).splitlines()[0]})"
         ) from None
     actor.eval()
-    return PolicyCommander(actor), config, payload
+    actor.requires_grad_(False)
+    return actor
+
+
+def load_policy(path: str | Path) -> tuple[PolicyCommander, dict]:
+    """A policy file (or a run folder's `policy.pt`) as a commander, with its payload."""
+    payload = load_policy_file(path)
+    if payload["side"] != "commander":
+        raise CheckpointError(f"{path}: a {payload['side']} policy, not a commander")
+    try:
+        actor = actor_from_policy_file(payload)
+    except CheckpointError as exc:
+        raise CheckpointError(f"{path}: {exc}") from None
+    return PolicyCommander(actor), payload

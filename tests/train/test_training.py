@@ -1,6 +1,8 @@
 """Training end to end through the CLI at a tiny budget; resume; checkpoints; the critic."""
 
 import json
+import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -8,7 +10,9 @@ import torch
 
 from swarm_marl.cli import main
 from swarm_marl.train import CheckpointError, builders, load_checkpoint, load_run_config, train
+from swarm_marl.config import ConfigError
 from swarm_marl.train import loop as train_loop
+from swarm_marl.train import metrics as train_metrics
 
 TINY = [
     "--set",
@@ -119,7 +123,7 @@ def test_corrupt_and_foreign_checkpoints_give_clear_errors(tmp_path, capsys):
         load_checkpoint(garbage)
     foreign = tmp_path / "foreign.pt"
     torch.save({"state_dict": {}}, foreign)
-    with pytest.raises(CheckpointError, match="not a swarm_marl TD3 checkpoint"):
+    with pytest.raises(CheckpointError, match="not a swarm_marl file of the kind expected"):
         load_checkpoint(foreign)
     with pytest.raises(CheckpointError, match="no checkpoint at"):
         load_checkpoint(tmp_path / "missing.pt")
@@ -137,23 +141,23 @@ def test_mismatched_checkpoint_is_refused(run_dir: Path, tmp_path):
         train(config, other, resume=True)
 
 
-def test_ctrl_c_saves_a_checkpoint_that_resumes(tmp_path, monkeypatch):
+def test_sigint_during_an_update_saves_a_checkpoint_that_resumes(tmp_path, monkeypatch):
     config = load_run_config("quick", "td3_small", [a for a in TINY if a != "--set"])
     calls = {"n": 0}
-    real_update = train_loop._update
+    real_update = train_loop.Learner.update
 
-    def interrupting_update(*args, **kwargs):
+    def interrupted_update(self, *args, **kwargs):
         calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real_update(*args, **kwargs)
+        if calls["n"] == 3:  # a real signal, delivered in the middle of the gradient steps
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_update(self, *args, **kwargs)
 
-    monkeypatch.setattr(train_loop, "_update", interrupting_update)
+    monkeypatch.setattr(train_loop.Learner, "update", interrupted_update)
     result = train(config, tmp_path / "run")
-    assert result.interrupted
+    assert result.interrupted and result.exit_code == 130
     saved = load_checkpoint(tmp_path / "run")
     assert saved["frames"] == result.frames > 0
-    monkeypatch.setattr(train_loop, "_update", real_update)
+    monkeypatch.setattr(train_loop.Learner, "update", real_update)
     finished = train(config, tmp_path / "run", resume=True)
     assert not finished.interrupted and finished.frames >= 512
 
@@ -194,11 +198,11 @@ def test_multi_process_collector_option(tmp_path):
 
 
 def test_tensorboard_without_the_package_is_a_clear_error(tmp_path, monkeypatch):
-    real_find_spec = train_loop.importlib.util.find_spec
+    real_find_spec = train_metrics.importlib.util.find_spec
     monkeypatch.setattr(
-        train_loop.importlib.util,
+        train_metrics.importlib.util,
         "find_spec",
         lambda name, *a: None if name == "tensorboard" else real_find_spec(name, *a),
     )
-    with pytest.raises(train_loop.ConfigError, match=r"swarm-marl\[tensorboard\]"):
-        train_loop.MetricsLog(tmp_path / "metrics.csv", tmp_path / "tensorboard")
+    with pytest.raises(ConfigError, match=r"swarm-marl\[tensorboard\]"):
+        train_metrics.MetricsLog(tmp_path / "metrics.csv", tmp_path / "tensorboard")

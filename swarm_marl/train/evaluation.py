@@ -1,0 +1,56 @@
+"""Evaluation during training: deterministic episodes on every scenario of a stage."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import torch
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from swarm_marl.engine import SwarmEngagement
+from swarm_marl.evaluation import play_episodes
+from swarm_marl.train.config import StageConfig
+from swarm_marl.train.policy import PolicyCommander
+
+EVAL_SEED = 12_345  # every evaluation plays the same episodes, so curves are comparable
+
+
+def evaluate(
+    commander: PolicyCommander,
+    stage: StageConfig,
+    episodes: int,
+    seed: int = EVAL_SEED,
+    frames_out: dict[str, list] | None = None,
+) -> dict[str, float]:
+    """Deterministic episodes on every scenario of `stage`; per-scenario and mean figures."""
+    metrics: dict[str, float] = {}
+    per_scenario = []
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        for name in stage.scenarios:
+            engine = SwarmEngagement(
+                name, num_envs=episodes, seed=seed, overrides=stage.overrides.get(name, [])
+            )
+            frames = [] if frames_out is not None else None
+            summary = play_episodes(engine, commander, frames=frames).summary()
+            if frames_out is not None:
+                frames_out[name] = frames
+            per_scenario.append(summary)
+            metrics.update({f"eval/{name}/{key}": value for key, value in summary.items()})
+    for key in per_scenario[0]:
+        values = [s[key] for s in per_scenario if not math.isnan(s[key])]
+        metrics[f"eval/{key}"] = sum(values) / len(values) if values else math.nan
+    return metrics
+
+
+def write_gifs(run_dir: Path, gifs: dict[str, list] | None, frames: int) -> None:
+    """One episode GIF per scenario under `run_dir/episodes/`."""
+    if not gifs:
+        return
+    from swarm_marl.envs.render import write_video
+
+    for name, shots in gifs.items():
+        write_video(shots, run_dir / "episodes" / f"{frames:08d}_{name}.gif")
+
+
+__all__ = ["EVAL_SEED", "evaluate", "write_gifs"]
