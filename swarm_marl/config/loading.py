@@ -10,7 +10,7 @@ from typing import Any
 import yaml
 from pydantic import BaseModel, ValidationError
 
-from swarm_marl.config.schema import ScenarioConfig
+from swarm_marl.config.schema import ScenarioConfig, safe_name
 from swarm_marl.paths import available_names, resolve_config_path
 
 
@@ -102,8 +102,14 @@ def format_validation_error(source: str, exc: ValidationError) -> str:
     """One line per problem: `source: dotted.key: message (got value)`."""
     lines = []
     for err in exc.errors():
-        loc = ".".join(str(part) for part in err["loc"]) or "top level"
-        got = f" (got {err['input']!r})" if err["type"] != "missing" else ""
+        parts = [str(part) for part in err["loc"]]
+        value = err["input"]
+        context = err.get("ctx") or {}
+        if "key" in context:  # a number found inside a field (see `check_finite_numbers`)
+            parts.append(str(context["key"]))
+            value = context["value"]
+        loc = ".".join(parts) or "top level"
+        got = f" (got {value!r})" if err["type"] != "missing" else ""
         lines.append(f"{source}: {loc}: {err['msg']}{got}")
     return "\n".join(lines)
 
@@ -136,7 +142,7 @@ def read_scenario_data(name_or_path: str | Path, _seen: tuple[str, ...] = ()) ->
     if str(path) in _seen:
         raise ConfigError(f"{path}: extends chain loops: {' -> '.join(_seen)}")
     data = read_yaml(path)
-    data.setdefault("name", path.stem)
+    data.setdefault("name", safe_name(path.stem))
     base_name = data.pop("extends", None)
     if base_name is None:
         return data

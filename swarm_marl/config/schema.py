@@ -7,9 +7,11 @@ step length) are properties computed in one place. Units: metres, seconds, radia
 from __future__ import annotations
 
 import math
+import re
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 STATE_FIELDS = ("x", "y", "theta", "v", "omega")
 """Unit state components, in the order of the last axis of a `(B, N, 5)` state."""
@@ -20,11 +22,107 @@ Probability = Annotated[float, Field(ge=0, le=1)]
 Vector2 = Annotated[list[float], Field(min_length=2, max_length=2)]
 Vector5 = Annotated[list[float], Field(min_length=5, max_length=5)]
 
+NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.+-]{0,63}$"
+"""Allowed names (scenarios, agents, curricula, stages): they become parts of file paths,
+so a letter or digit first, then letters, digits and `_ . + -`, 64 characters at most,
+and no `..`."""
+_NAME = re.compile(NAME_PATTERN)
+
+
+def check_name(value: str) -> str:
+    """`value` if it is a valid name (see `NAME_PATTERN`), else a pydantic error."""
+    if not _NAME.match(value) or ".." in value:
+        raise PydanticCustomError(
+            "name_pattern",
+            "Input should be a name matching {pattern} with no '..'",
+            {"pattern": NAME_PATTERN},
+        )
+    return value
+
+
+def safe_name(text: str) -> str:
+    """A valid name derived from `text` (a file stem): other characters become `_`."""
+    name = re.sub(r"[^A-Za-z0-9_.+-]", "_", text).replace("..", "_")[:64]
+    return name if _NAME.match(name) else f"n{name}"[:64]
+
+
+Name = Annotated[str, AfterValidator(check_name)]
+"""A name that is safe as part of a file path (see `NAME_PATTERN`)."""
+
+FLOAT32_MAX = 3.4028234663852886e38
+"""Largest float32: the engine computes in float32, so larger config numbers become inf."""
+
+
+def _as_number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def _numbers(value: Any, key: str = "", strings: bool = False) -> list[tuple[str, float]]:
+    """(dotted sub-key, number) for every float in a value, nested lists and dicts included.
+
+    `strings`: also strings that read as numbers (`"inf"`, `"1e39"`), for lax models that
+    would convert them.
+    """
+    if isinstance(value, float):
+        return [(key, value)]
+    if strings and isinstance(value, str):
+        number = _as_number(value)
+        return [] if number is None else [(key, number)]
+    if isinstance(value, (list, tuple)):
+        items: Any = enumerate(value)
+    elif isinstance(value, dict):
+        items = value.items()
+    else:
+        return []
+    return [
+        pair for k, v in items for pair in _numbers(v, f"{key}.{k}" if key else str(k), strings)
+    ]
+
+
+def check_finite_numbers(value: Any, key: str = "", strings: bool = False) -> None:
+    """Raise a pydantic `finite_number` error for the first NaN, inf or beyond-float32 number.
+
+    The error's context carries the offending sub-key and value, so that
+    `format_validation_error` reports `params.speed: ... (got inf)`.
+    """
+    for sub_key, number in _numbers(value, key, strings):
+        if not math.isfinite(number):
+            raise PydanticCustomError(
+                "finite_number", "Input should be a finite number", {"key": sub_key, "value": number}
+            )
+        if abs(number) > FLOAT32_MAX:
+            raise PydanticCustomError(
+                "float32_range",
+                "Input should be within the float32 range (magnitude at most 3.4e38)",
+                {"key": sub_key, "value": number},
+            )
+
 
 class Section(BaseModel):
-    """Base for every config section: strict types, unknown keys are errors, immutable."""
+    """Base for every config section: strict types, unknown keys are errors, immutable.
 
-    model_config = ConfigDict(extra="forbid", strict=True, frozen=True)
+    Every number must be finite (`allow_inf_nan=False` covers float fields, list items and
+    typed dict values; free-form parameters are walked by `check_finite_numbers`) and, as
+    the engine computes in float32, of magnitude at most `FLOAT32_MAX`.
+    """
+
+    model_config = ConfigDict(extra="forbid", strict=True, frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _float32_range(cls, data: Any) -> Any:
+        # Only direct values and lists: nested sections check their own fields, and NaN/inf
+        # are left to `allow_inf_nan` (whose message names the exact list item).
+        if isinstance(data, dict):
+            for key, value in data.items():
+                if isinstance(value, (float, list)):
+                    for sub_key, number in _numbers(value, str(key)):
+                        if math.isfinite(number) and abs(number) > FLOAT32_MAX:
+                            check_finite_numbers(number, sub_key)
+        return data
 
 
 class MapConfig(Section):
@@ -105,6 +203,14 @@ class StrategyConfig(Section):
 
     name: str = "direct"
     params: dict[str, Any] = {}
+    """Checked by the strategy's own `Params` model; here only that numbers are finite."""
+
+    @field_validator("params")
+    @classmethod
+    def _finite_params(cls, params: dict[str, Any]) -> dict[str, Any]:
+        # Strategy `Params` models are lax (they read "inf" as a float), so strings count too.
+        check_finite_numbers(params, strings=True)
+        return params
 
 
 class SideConfig(Section):
@@ -197,7 +303,7 @@ class ActionConfig(Section):
 class ScenarioConfig(Section):
     """A whole engagement scenario, as stored in `envs/<name>.yaml`."""
 
-    name: str = "custom"
+    name: Name = "custom"
     description: str = ""
     map: MapConfig = MapConfig()
     asset: AssetConfig = AssetConfig()
