@@ -91,7 +91,9 @@ def check_finite_numbers(value: Any, key: str = "", strings: bool = False) -> No
     for sub_key, number in _numbers(value, key, strings):
         if not math.isfinite(number):
             raise PydanticCustomError(
-                "finite_number", "Input should be a finite number", {"key": sub_key, "value": number}
+                "finite_number",
+                "Input should be a finite number",
+                {"key": sub_key, "value": number},
             )
         if abs(number) > FLOAT32_MAX:
             raise PydanticCustomError(
