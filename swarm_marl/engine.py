@@ -34,6 +34,7 @@ from swarm_marl.core import (
     resolve_engagement,
     rollout,
 )
+from swarm_marl.core.memory import check_memory
 from swarm_marl.observation import SwarmObserver, observation_size
 from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
@@ -96,6 +97,7 @@ class SwarmEngagement:
         self.config = load_scenario(scenario, overrides)
         self.num_envs = num_envs
         self.device = torch.device(device)
+        check_memory(self.config, num_envs, self.device)  # before any (B, N) tensor exists
         cfg = self.config
         self.commander_spawn = SpawnDistribution(cfg.commander, cfg.dynamics, cfg.map, self.device)
         self.adversary_spawn = SpawnDistribution(cfg.adversary, cfg.dynamics, cfg.map, self.device)
