@@ -1,0 +1,181 @@
+"""Self-play figures: payoff heatmap, Nash mixtures and ratings over generations.
+
+Figures are drawn on a private ``Figure`` with the Agg canvas (no pyplot state, safe in
+worker processes) and written atomically as PNG.
+
+``history`` arguments are one record per generation, oldest first, each mapping a role
+(``"commander"``, ``"adversary"``, ...) to ``{policy name: value}``; a plain sequence of
+values is read as ``{"0": v0, "1": v1, ...}``. Policies appear in the order they first
+show up; a policy absent from a generation has weight 0 (Nash) or no point (ratings).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.colors import Normalize, TwoSlopeNorm
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from swarm_marl.selfplay.payoff import PayoffTable, atomic_write_bytes
+
+RoleValues = Mapping[str, float] | Sequence[float]
+History = Sequence[Mapping[str, RoleValues]]
+
+DPI = 120
+ANNOTATE_MAX_CELLS = 12  # annotate heatmap values when both sides have at most this many
+LEGEND_MAX_ENTRIES = 12  # beyond this a legend hides the plot
+MAX_TICK_LABELS = 40  # heatmap names per axis before they are thinned out
+MAX_INCHES = 16.0  # heatmap side cap, so a pool of hundreds stays a readable file
+RATE_FIELDS = ("elimination_rate", "leak_rate")
+
+
+def _save(figure: Figure, out_path: str | Path) -> Path:
+    FigureCanvasAgg(figure)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI)
+    return atomic_write_bytes(out_path, buffer.getvalue())
+
+
+def _as_mapping(values: RoleValues) -> Mapping[str, float]:
+    if isinstance(values, Mapping):
+        return values
+    return {str(index): float(value) for index, value in enumerate(values)}
+
+
+def _series(history: History) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Per role: policy names (first-seen order) and values ``(generations, policies)``."""
+    if not history:
+        raise ValueError("history is empty: need at least one generation")
+    roles = list(dict.fromkeys(role for record in history for role in record))
+    series: dict[str, tuple[list[str], np.ndarray]] = {}
+    for role in roles:
+        records = [_as_mapping(record.get(role, {})) for record in history]
+        names = list(dict.fromkeys(name for record in records for name in record))
+        values = np.full((len(history), len(names)), np.nan)
+        for generation, record in enumerate(records):
+            for column, name in enumerate(names):
+                if name in record:
+                    values[generation, column] = float(record[name])
+        series[role] = (names, values)
+    return series
+
+
+def _tick_positions(count: int) -> list[int]:
+    """Every index, or every k-th (always including the last) when there are too many."""
+    stride = max(1, -(-count // MAX_TICK_LABELS))
+    positions = list(range(0, count, stride))
+    if positions[-1] != count - 1:
+        positions.append(count - 1)
+    return positions
+
+
+def payoff_heatmap(
+    table: PayoffTable,
+    commanders: Sequence[str],
+    adversaries: Sequence[str],
+    out_path: str | Path,
+    *,
+    commander_anchors: Sequence[str] = (),
+    adversary_anchors: Sequence[str] = (),
+    field: str = "mean_return",
+    title: str | None = None,
+) -> Path:
+    """Heatmap of ``field`` for commanders (rows) against adversaries (columns).
+
+    ``commanders`` and ``adversaries`` are the learned pools in generation order; scripted
+    anchors follow as extra rows / columns after a divider. Missing pairs are grey.
+    Values are written in the cells when both sides have at most
+    ``ANNOTATE_MAX_CELLS`` entries. Returns are on a diverging scale centred at 0.
+    """
+    rows = [*commanders, *commander_anchors]
+    cols = [*adversaries, *adversary_anchors]
+    if not rows or not cols:
+        raise ValueError("need at least one commander and one adversary to plot")
+    values = table.matrix(rows, cols, field)
+    finite = values[np.isfinite(values)]
+
+    if field in RATE_FIELDS:
+        norm: Normalize = Normalize(vmin=0.0, vmax=1.0)
+        cmap_name = "viridis"
+    else:
+        bound = float(np.max(np.abs(finite))) if finite.size else 1.0
+        bound = bound if bound > 0.0 else 1.0
+        norm = TwoSlopeNorm(vcenter=0.0, vmin=-bound, vmax=bound)
+        cmap_name = "RdBu"
+
+    cmap = colormaps[cmap_name].with_extremes(bad="0.85")
+
+    size = (
+        min(MAX_INCHES, max(5.5, 2.5 + 0.45 * len(cols))),
+        min(MAX_INCHES, max(3.5, 1.5 + 0.4 * len(rows))),
+    )
+    figure = Figure(figsize=size, layout="constrained")
+    axes = figure.add_subplot()
+    image = axes.imshow(np.ma.masked_invalid(values), cmap=cmap, norm=norm, aspect="auto")
+    figure.colorbar(image, ax=axes, label=field.replace("_", " "))
+
+    col_ticks, row_ticks = _tick_positions(len(cols)), _tick_positions(len(rows))
+    axes.set_xticks(col_ticks, [cols[i] for i in col_ticks], rotation=60, ha="right", fontsize=7)
+    axes.set_yticks(row_ticks, [rows[i] for i in row_ticks], fontsize=7)
+    axes.set_xlabel("adversary" + (" | scripted anchors" if adversary_anchors else ""))
+    axes.set_ylabel("commander" + (" | scripted anchors" if commander_anchors else ""))
+    if adversary_anchors and adversaries:
+        axes.axvline(len(adversaries) - 0.5, color="black", linewidth=1.5)
+    if commander_anchors and commanders:
+        axes.axhline(len(commanders) - 0.5, color="black", linewidth=1.5)
+
+    if max(len(rows), len(cols)) <= ANNOTATE_MAX_CELLS:
+        for (row, col), value in np.ndenumerate(values):
+            if not np.isfinite(value):
+                continue
+            shade = norm(value)
+            colour = "white" if (shade < 0.2 or shade > 0.8) else "black"
+            axes.text(col, row, f"{value:.2g}", ha="center", va="center", fontsize=7, color=colour)
+    axes.set_title(title or f"payoff: {field.replace('_', ' ')} (commander side)")
+    return _save(figure, out_path)
+
+
+def nash_plot(history: History, out_path: str | Path, *, title: str | None = None) -> Path:
+    """Meta-strategy mixture per role over generations, as stacked areas (one panel each)."""
+    series = _series(history)
+    figure = Figure(figsize=(7.0, 2.6 * len(series)), layout="constrained")
+    panels = figure.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
+    generations = np.arange(len(history))
+    for axes, (role, (names, weights)) in zip(panels, series.items(), strict=True):
+        weights = np.nan_to_num(weights, nan=0.0)
+        if names:
+            axes.stackplot(generations, weights.T, labels=names, alpha=0.9)
+        axes.set_ylim(0.0, 1.0)
+        axes.set_xlim(generations[0], max(generations[-1], 1))
+        axes.set_ylabel(f"{role} mixture")
+        if 0 < len(names) <= LEGEND_MAX_ENTRIES:
+            axes.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7, frameon=False)
+    panels[-1].set_xlabel("generation")
+    panels[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    panels[0].set_title(title or "meta-strategy (opponent mixture) per generation")
+    return _save(figure, out_path)
+
+
+def ratings_plot(history: History, out_path: str | Path, *, title: str | None = None) -> Path:
+    """Ratings of each policy over generations, one panel per role, shared rating axis."""
+    series = _series(history)
+    figure = Figure(figsize=(7.0, 2.6 * len(series)), layout="constrained")
+    panels = figure.subplots(len(series), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
+    generations = np.arange(len(history))
+    for axes, (role, (names, ratings)) in zip(panels, series.items(), strict=True):
+        for column, name in enumerate(names):
+            axes.plot(generations, ratings[:, column], marker=".", linewidth=1.2, label=name)
+        axes.axhline(0.0, color="0.6", linewidth=0.8)
+        axes.set_ylabel(f"{role} rating")
+        if 0 < len(names) <= LEGEND_MAX_ENTRIES:
+            axes.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7, frameon=False)
+    panels[-1].set_xlabel("generation")
+    panels[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
+    panels[0].set_title(title or "Bradley–Terry ratings (Elo scale) per generation")
+    return _save(figure, out_path)
