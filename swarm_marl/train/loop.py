@@ -283,8 +283,7 @@ class TrainingRun:
             self.commander, self.curriculum.stage, cfg.eval_episodes, frames_out=gifs
         )
         self.last_eval_frames = self.frames
-        extra = perf_metrics(self.timing, self.frames, self.updates) if final else {}
-        self.metrics.log(self.frames, {**self.last_eval, **extra})
+        self.metrics.log(self.frames, self.last_eval)
         write_gifs(self.run_dir, gifs, self.frames)
         plot_reward_curve(self.run_dir / "metrics.csv", self.run_dir / "reward_curve.png")
 
