@@ -127,7 +127,7 @@ def test_policy_file_is_a_frozen_deep_copy_with_a_checked_hash(finished_run, tmp
 def test_checkpoint_with_missing_keys_is_a_clear_error(tmp_path: Path, capsys):
     path = tmp_path / "incomplete.pt"
     torch.save({"format": ckpt.FORMAT, "config": {}}, path)
-    with pytest.raises(ckpt.CheckpointError, match="missing .*rng"):
+    with pytest.raises(ckpt.CheckpointError, match=r"missing .*rng"):
         load_checkpoint(path)
     assert main(["eval", str(path), "--episodes", "1"]) == 2
     assert "incomplete file" in _out(capsys)
@@ -153,7 +153,7 @@ def test_a_fresh_run_refuses_a_folder_holding_a_run(finished_run: Path, tmp_path
     copy.mkdir()
     (copy / "metrics.csv").write_bytes((finished_run / "metrics.csv").read_bytes())
     config = load_run_config("quick", "td3_small", OVERRIDES)
-    with pytest.raises(RunFolderError, match="already holds a run.*--resume.*--overwrite"):
+    with pytest.raises(RunFolderError, match=r"already holds a run.*--resume.*--overwrite"):
         train(config, copy)
     argv = ["train", "quick", "--agent", "td3_small", *TINY, "--run-dir", str(copy)]
     assert main(argv) == 2
@@ -175,9 +175,9 @@ def test_overwrite_starts_over(tmp_path: Path):
 
 
 def test_a_locked_folder_refuses_a_second_run(tmp_path: Path):
-    with RunFolder.open(tmp_path / "busy", "new"):
-        with pytest.raises(RunFolderError, match=rf"in use by another run \(pid {os.getpid()}\)"):
-            train(load_run_config("quick", "td3_small", OVERRIDES), tmp_path / "busy")
+    busy = rf"in use by another run \(pid {os.getpid()}\)"
+    with RunFolder.open(tmp_path / "busy", "new"), pytest.raises(RunFolderError, match=busy):
+        train(load_run_config("quick", "td3_small", OVERRIDES), tmp_path / "busy")
     with RunFolder.open(tmp_path / "busy", "new"):  # released when the first one closed
         pass
 
@@ -260,7 +260,7 @@ def test_an_unwritable_folder_is_a_clear_error(tmp_path: Path, monkeypatch):
         raise OSError(errno.EROFS, "Read-only file system")
 
     monkeypatch.setattr(Path, "write_text", read_only)
-    with pytest.raises(FileWriteError, match="Read-only file system.*choose another folder"):
+    with pytest.raises(FileWriteError, match=r"Read-only file system.*choose another folder"):
         atomic_write_text(tmp_path / "config.yaml", "x")
     assert not list(tmp_path.iterdir())
 

@@ -9,8 +9,8 @@ import pytest
 import torch
 
 from swarm_marl.cli import main
-from swarm_marl.train import CheckpointError, builders, load_checkpoint, load_run_config, train
 from swarm_marl.config import ConfigError
+from swarm_marl.train import CheckpointError, builders, load_checkpoint, load_run_config, train
 from swarm_marl.train import loop as train_loop
 from swarm_marl.train import metrics as train_metrics
 
