@@ -7,6 +7,7 @@ temporary file behind and raises `FileWriteError` with a message a user can act 
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import uuid
@@ -56,6 +57,7 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
         with open(temporary, "rb") as handle:
             os.fsync(handle.fileno())
         os.replace(temporary, path)
+        _fsync_directory(path.parent)
     except OSError as exc:
         raise FileWriteError(describe_os_error(path, exc), exc.errno) from exc
     finally:
@@ -63,9 +65,33 @@ def atomic_write(path: str | Path, write: Callable[[Path], object]) -> Path:
     return path
 
 
+def _fsync_directory(folder: Path) -> None:
+    """Make the rename itself durable (not every platform can open a directory)."""
+    try:
+        descriptor = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        with contextlib.suppress(OSError):
+            os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write `data` to `path` atomically (see `atomic_write`)."""
+    return atomic_write(path, lambda temporary: temporary.write_bytes(data))
+
+
 def atomic_write_text(path: str | Path, text: str) -> Path:
     """Write `text` to `path` atomically (see `atomic_write`)."""
     return atomic_write(path, lambda temporary: temporary.write_text(text))
 
 
-__all__ = ["FileWriteError", "atomic_write", "atomic_write_text", "describe_os_error"]
+__all__ = [
+    "FileWriteError",
+    "atomic_write",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "describe_os_error",
+]

@@ -24,12 +24,9 @@ standard deviations then combine exactly (:meth:`PayoffEntry.pooled`), or
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import math
-import os
-import tempfile
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, fields
@@ -37,6 +34,8 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+
+from swarm_marl.files import atomic_write_bytes
 
 FILENAME = "payoff.csv"
 MATRIX_FIELDS = ("episodes", "mean_return", "std_return", "elimination_rate", "leak_rate")
@@ -47,41 +46,6 @@ Pair = tuple[str, str]  # (commander, adversary)
 
 class PayoffTableError(RuntimeError):
     """A payoff table that cannot be read or an update that cannot be applied."""
-
-
-def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` atomically: unique temp file beside it, fsync, replace."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(
-        dir=path.parent, prefix=f".{path.name}.", suffix=".tmp"
-    )
-    try:
-        os.fchmod(descriptor, 0o644)  # mkstemp's 0600 would make results private
-        with os.fdopen(descriptor, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(temporary)
-        raise
-    _fsync_directory(path.parent)
-    return path
-
-
-def _fsync_directory(folder: Path) -> None:
-    # Makes the rename itself durable; not every platform can open a directory.
-    try:
-        descriptor = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        with contextlib.suppress(OSError):
-            os.fsync(descriptor)
-    finally:
-        os.close(descriptor)
 
 
 @dataclass(frozen=True)

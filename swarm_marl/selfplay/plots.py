@@ -22,7 +22,8 @@ from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from swarm_marl.selfplay.payoff import PayoffTable, atomic_write_bytes
+from swarm_marl.files import atomic_write_bytes
+from swarm_marl.selfplay.payoff import PayoffTable
 
 RoleValues = Mapping[str, float] | Sequence[float]
 History = Sequence[Mapping[str, RoleValues]]

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarm_marl.selfplay import payoff as payoff_module
+from swarm_marl import files as files_module
+from swarm_marl.files import FileWriteError
 from swarm_marl.selfplay.payoff import COLUMNS, PayoffEntry, PayoffTable, PayoffTableError
 
 
@@ -147,10 +148,10 @@ def test_failed_write_keeps_old_file_and_memory(
     before = table.path.read_bytes()
 
     def failing_replace(source: str, destination: str) -> None:
-        raise OSError("disk full")
+        raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(payoff_module.os, "replace", failing_replace)
-    with pytest.raises(OSError, match="disk full"):
+    monkeypatch.setattr(files_module.os, "replace", failing_replace)
+    with pytest.raises(FileWriteError, match="disk is full"):
         table.add(entry("c1", "a0"))
     assert table.path.read_bytes() == before
     assert ("c1", "a0") not in table
