@@ -5,10 +5,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import shutil
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 import torch
 from rich.console import Console
@@ -33,6 +36,60 @@ from swarm_marl.train.run_folder import RunFolderError
 
 console = Console(width=max(120, Console().width))
 
+SEED_LIMIT = 2**64  # seeds are integers in [0, 2**64)
+VIDEO_SUFFIXES = (".gif", ".mp4")
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """argparse with one-line errors (the usage text is one `--help` away)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def seed_int(text: str) -> int:
+    """argparse type: a seed, an integer in [0, 2**64)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value < SEED_LIMIT:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**64), got {text!r}")
+    return value
+
+
+def video_path(text: str) -> Path:
+    """argparse type: a .gif or .mp4 file that can be written (checked before any work)."""
+    path = Path(text).expanduser()
+    suffix = path.suffix.lower()
+    if suffix not in VIDEO_SUFFIXES:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a file name ending in .gif or .mp4")
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: writing .mp4 needs ffmpeg on PATH; write a .gif instead"
+        )
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{text!r} is a folder; expected a file name")
+    folder = path.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent  # the folders below will be created
+    if not folder.is_dir():
+        raise argparse.ArgumentTypeError(f"cannot write {text!r}: {str(folder)!r} is not a folder")
+    if not os.access(folder, os.W_OK | os.X_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise argparse.ArgumentTypeError(f"cannot write {text!r}: permission denied")
+    return path
+
 
 def resolve_commander(name: str, seed: int = 0):
     """(commander, per_unit): a baseline by name, or a trained policy from a checkpoint."""
@@ -44,13 +101,22 @@ def resolve_commander(name: str, seed: int = 0):
     if path.exists():
         from swarm_marl.train.policy import load_policy
 
-        return load_policy(path)[0], False
+        try:
+            return load_policy(path)[0], False
+        except (CheckpointError, ConfigError):
+            raise
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
+            # a file of the right format but with missing or malformed entries
+            raise CheckpointError(
+                f"{path}: not a usable policy or checkpoint ({type(exc).__name__}: {exc})"
+            ) from None
     choices = ", ".join([*COMMANDERS, *PER_UNIT_CONTROLLERS])
     raise ConfigError(f"commander: {name!r} is neither one of {choices} nor a checkpoint path")
 
 
 def _figures_table(title: str, rows: dict[str, dict[str, float]]) -> Table:
-    table = Table(title=title)
+    """Summary figures per commander; `title` and row names are plain text (escaped)."""
+    table = Table(title=escape(title))
     columns = ("elimination_rate", "leak_rate", "clear_rate", "steps_to_clear", "return", "lost")
     table.add_column("commander")
     for column in columns:
@@ -63,12 +129,18 @@ def _figures_table(title: str, rows: dict[str, dict[str, float]]) -> Table:
             cells.append(
                 "-" if math.isnan(value) else f"{value:.0%}" if percent else f"{value:.2f}"
             )
-        table.add_row(name, *cells)
+        table.add_row(escape(name), *cells)
     return table
 
 
 def _engine(args: argparse.Namespace, num_envs: int) -> SwarmEngagement:
     """The engine a play / eval / render command asks for (scenario, seed, overrides)."""
+    if args.adversary == "external":
+        strategies = ", ".join(available_strategies())
+        raise ConfigError(
+            "adversary: 'external' needs a program that supplies the adversary's actions "
+            f"(the Python API); the CLI plays scripted strategies: {strategies}"
+        )
     return SwarmEngagement(
         args.scenario,
         num_envs=num_envs,
@@ -79,8 +151,8 @@ def _engine(args: argparse.Namespace, num_envs: int) -> SwarmEngagement:
 
 
 def _play(args: argparse.Namespace) -> int:
-    engine = _engine(args, args.episodes)
     commander, per_unit = resolve_commander(args.commander, args.seed)
+    engine = _engine(args, args.episodes)
     frames: list | None = [] if args.gif else None
     start = time.perf_counter()
     figures = play_episodes(engine, commander, per_unit=per_unit, frames=frames)
@@ -97,7 +169,7 @@ def _play(args: argparse.Namespace) -> int:
         from swarm_marl.envs.render import write_video
 
         path = write_video(frames, args.gif)
-        console.print(f"episode 0 written to {path} ({len(frames)} frames)")
+        console.print(f"episode 0 written to {escape(str(path))} ({len(frames)} frames)")
     return 0
 
 
@@ -181,7 +253,7 @@ def _render(args: argparse.Namespace) -> int:
     summary = play_episodes(engine, commander, per_unit=per_unit, frames=frames).summary()
     path = write_video(frames, args.out)
     console.print(
-        f"{path}: {len(frames)} frames; eliminated {summary['elimination_rate']:.0%}, "
+        f"{escape(str(path))}: {len(frames)} frames; eliminated {summary['elimination_rate']:.0%}, "
         f"leaked {summary['leak_rate']:.0%}, return {summary['return']:.1f}"
     )
     return 0
@@ -293,16 +365,20 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
-    console.print("scenarios:  " + ", ".join(available_names("envs")))
-    console.print("strategies: " + ", ".join(available_strategies()))
-    console.print("commanders: " + ", ".join([*COMMANDERS, *PER_UNIT_CONTROLLERS]))
-    console.print("agents:     " + ", ".join(available_names("agents")))
-    console.print("curricula:  " + ", ".join(available_names("curricula")))
+    lines = {
+        "scenarios:  ": available_names("envs"),
+        "strategies: ": available_strategies(),
+        "commanders: ": [*COMMANDERS, *PER_UNIT_CONTROLLERS],
+        "agents:     ": available_names("agents"),
+        "curricula:  ": available_names("curricula"),
+    }
+    for label, names in lines.items():
+        console.print(label + escape(", ".join(names)))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="swarm-marl", description=__doc__)
+    parser = _ArgumentParser(prog="swarm-marl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
     play = sub.add_parser("play", help="play episodes with a reference commander, print a summary")
@@ -314,8 +390,8 @@ def build_parser() -> argparse.ArgumentParser:
         "controls), or a checkpoint file / run folder",
     )
     play.add_argument("--adversary", default=None, help="strategy name (default: the scenario's)")
-    play.add_argument("--episodes", type=int, default=1, help="episodes, run as one batch")
-    play.add_argument("--seed", type=int, default=0)
+    play.add_argument("--episodes", type=positive_int, default=1, help="episodes, run as one batch")
+    play.add_argument("--seed", type=seed_int, default=0)
     play.add_argument(
         "--set",
         action="append",
@@ -323,22 +399,26 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY=VALUE",
         help="scenario override, e.g. engagement.kill_probability=0.5",
     )
-    play.add_argument("--gif", default=None, metavar="FILE", help="write episode 0 (.gif/.mp4)")
+    play.add_argument(
+        "--gif", type=video_path, default=None, metavar="FILE", help="write episode 0 (.gif/.mp4)"
+    )
     play.set_defaults(func=_play)
 
     bench = sub.add_parser("bench", help="benchmarks: engine step, swarm statistics")
     bench.add_argument("target", nargs="?", default="all", choices=["all", *BENCH_TARGETS])
     bench.add_argument("--scenario", default="paper_s1")
-    bench.add_argument("--stats-sizes", type=int, nargs="+", default=[1, 1024])
-    bench.add_argument("--env-sizes", type=int, nargs="+", default=[1, 64, 256, 1024, 4096])
+    bench.add_argument("--stats-sizes", type=positive_int, nargs="+", default=[1, 1024])
+    bench.add_argument(
+        "--env-sizes", type=positive_int, nargs="+", default=[1, 64, 256, 1024, 4096]
+    )
     bench.add_argument(
         "--actions",
         choices=["random", "steady"],
         default="random",
         help="env rows: all-random actions, or a group count held per environment",
     )
-    bench.add_argument("--sizes", type=int, nargs="+", default=[1, 64, 1024])
-    bench.add_argument("--steps", type=int, default=None, help="measured steps per size")
+    bench.add_argument("--sizes", type=positive_int, nargs="+", default=[1, 64, 1024])
+    bench.add_argument("--steps", type=positive_int, default=None, help="measured steps per size")
     bench.add_argument(
         "--worst-case", action="store_true", help="also time swarms that overlap for the whole run"
     )
@@ -367,9 +447,9 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate = sub.add_parser("eval", help="evaluate a checkpoint (deterministic policy)")
     evaluate.add_argument("checkpoint", help="checkpoint file or run folder")
     evaluate.add_argument("--scenario", default="paper_s1")
-    evaluate.add_argument("--episodes", type=int, default=32)
+    evaluate.add_argument("--episodes", type=positive_int, default=32)
     evaluate.add_argument("--adversary", default=None, help="strategy name (default: scenario's)")
-    evaluate.add_argument("--seed", type=int, default=12_345)
+    evaluate.add_argument("--seed", type=seed_int, default=12_345)
     evaluate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     evaluate.add_argument("--baselines", action="store_true", help="also heuristic and random")
     evaluate.add_argument("--json", action="store_true", help="print JSON instead of a table")
@@ -378,9 +458,9 @@ def build_parser() -> argparse.ArgumentParser:
     render = sub.add_parser("render", help="write an episode of a checkpoint as GIF/MP4")
     render.add_argument("checkpoint", help="checkpoint file, run folder, or a baseline name")
     render.add_argument("--scenario", default="paper_s1")
-    render.add_argument("--out", required=True, help="FILE.gif or FILE.mp4")
+    render.add_argument("--out", type=video_path, required=True, help="FILE.gif or FILE.mp4")
     render.add_argument("--adversary", default=None)
-    render.add_argument("--seed", type=int, default=0)
+    render.add_argument("--seed", type=seed_int, default=0)
     render.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     render.set_defaults(func=_render)
 
@@ -389,21 +469,40 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _report(kind: str, exc: BaseException) -> None:
+    """`kind: message` on one line (one line per problem when there are several).
+
+    Messages quote user text (keys, paths, names), so they are escaped for rich.
+    """
+    lines = str(exc).splitlines() or [type(exc).__name__]
+    if len(lines) == 1:
+        console.print(f"[red]{kind}:[/red] {escape(lines[0])}", soft_wrap=True)
+        return
+    console.print(f"[red]{kind}:[/red]", soft_wrap=True)
+    for line in lines:
+        console.print(f"  {escape(line)}", soft_wrap=True)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run a subcommand. User errors print one line and give exit code 2 (argparse
+    errors exit with 2 too); a file that cannot be read or written gives 1."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
     except ConfigError as exc:
-        console.print(f"[red]configuration error:[/red]\n{exc}")
+        _report("configuration error", exc)
         return 2
     except CheckpointError as exc:
-        console.print(f"[red]checkpoint error:[/red] {escape(str(exc))}")
+        _report("checkpoint error", exc)
         return 2
     except RunFolderError as exc:
-        console.print(f"[red]run folder error:[/red] {escape(str(exc))}")
+        _report("run folder error", exc)
         return 2
     except FileWriteError as exc:
-        console.print(f"[red]write error:[/red] {escape(str(exc))}")
+        _report("write error", exc)
+        return 1
+    except OSError as exc:
+        _report("file error", exc)
         return 1
     except KeyboardInterrupt:
         console.print("interrupted")

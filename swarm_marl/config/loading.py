@@ -24,6 +24,8 @@ def read_yaml(path: Path) -> dict[str, Any]:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc})") from exc
     if data is None:
         data = {}
     if not isinstance(data, dict):
@@ -133,12 +135,23 @@ def _deep_merge(base: dict[str, Any], update: Mapping[str, Any]) -> dict[str, An
     return merged
 
 
+def not_found_message(kind: str, folder: str, name_or_path: str | Path) -> str:
+    """Why `name_or_path` names no `kind` file (a folder, a missing file, an unknown name)."""
+    text = str(name_or_path)
+    names = ", ".join(available_names(folder)) or "(none)"
+    path = Path(text).expanduser()
+    if path.is_dir():
+        return f"{kind} {text!r} is a folder; expected a YAML file or one of: {names}"
+    if isinstance(name_or_path, Path) or "/" in text or text.endswith((".yaml", ".yml")):
+        return f"no {kind} file at {text!r}; available by name: {names}"
+    return f"unknown {kind} {text!r}; available: {names}"
+
+
 def read_scenario_data(name_or_path: str | Path, _seen: tuple[str, ...] = ()) -> dict[str, Any]:
     """Raw scenario mapping from a file, following `extends: <name or path>` chains."""
     path = resolve_config_path("envs", name_or_path)
     if path is None:
-        names = ", ".join(available_names("envs")) or "(none)"
-        raise ConfigError(f"unknown scenario {str(name_or_path)!r}; available: {names}")
+        raise ConfigError(not_found_message("scenario", "envs", name_or_path))
     if str(path) in _seen:
         raise ConfigError(f"{path}: extends chain loops: {' -> '.join(_seen)}")
     data = read_yaml(path)

@@ -15,11 +15,12 @@ from pydantic import Field, model_validator
 from swarm_marl.config.loading import (
     ConfigError,
     apply_overrides,
+    not_found_message,
     read_yaml,
     validate_config,
 )
 from swarm_marl.config.schema import Name, PositiveFloat, Probability, Section, safe_name
-from swarm_marl.paths import available_names, resolve_config_path
+from swarm_marl.paths import resolve_config_path
 
 PositiveInt = Annotated[int, Field(ge=1)]
 
@@ -158,9 +159,8 @@ class RunConfig(Section):
 def _load_named(folder: str, name_or_path: str | Path) -> dict[str, Any]:
     path = resolve_config_path(folder, name_or_path)
     if path is None:
-        names = ", ".join(available_names(folder)) or "(none)"
         kind = "agent" if folder == "agents" else "curriculum"
-        raise ConfigError(f"unknown {kind} {str(name_or_path)!r}; available: {names}")
+        raise ConfigError(not_found_message(kind, folder, name_or_path))
     data = read_yaml(path)
     data.setdefault("name", safe_name(path.stem))
     return data
