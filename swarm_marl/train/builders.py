@@ -1,17 +1,16 @@
 """TorchRL TD3 pieces, one short builder each (after TorchRL's sota-implementations/td3).
 
-The commander's keys live in the `commander` group with an agent axis of size 1:
-`("commander", "observation")` (B, 1, D) → `("commander", "action")` (B, 1, 21).
+The learning side's keys live in its group with an agent axis of size 1, e.g.
+`("commander", "observation")` (B, 1, D) → `("commander", "action")` (B, 1, 21); every
+builder takes `side` (`commander` or `adversary`).
 """
 
 from __future__ import annotations
 
-import itertools
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
-from torch import nn
 from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import EnvBase
@@ -19,82 +18,24 @@ from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
 from swarm_marl.config import ScenarioConfig, load_scenario
-from swarm_marl.observation import observation_size
+from swarm_marl.networks import ActorNetwork, CriticNetwork, ObservationEncoder
 from swarm_marl.train.config import AgentConfig, StageConfig
 from swarm_marl.train.mixture import ScenarioMixtureEnv
 
-OBSERVATION = ("commander", "observation")
-ACTION = ("commander", "action")
-STATE_ACTION_VALUE = ("commander", "state_action_value")
+SIDES = ("commander", "adversary")
 
 
-class ObservationEncoder(nn.Module):
-    """Fixed rescaling of the observation so every feature is of order one.
-
-    Means (normalised positions in about [-0.6, 0.6]) are doubled; covariance entries
-    (variances of order 1e-4) become signed square roots (a standard-deviation scale)
-    times 4; weights, fractions, time and motion (already in [-1, 1]) are kept. No
-    learned statistics, so nothing to fit before training and nothing to get out of date
-    between curriculum stages.
-    """
-
-    def __init__(self, config: ScenarioConfig) -> None:
-        super().__init__()
-        k = config.observation.n_components
-        size = observation_size(config)
-        is_cov = torch.zeros(size, dtype=torch.bool)
-        scale = torch.ones(size)
-        for block in range(2 * k):
-            start = 6 * block
-            scale[start : start + 2] = 2.0
-            is_cov[start + 2 : start + 6] = True
-            scale[start + 2 : start + 6] = 4.0
-        self.register_buffer("is_cov", is_cov)
-        self.register_buffer("scale", scale)
-        self.size = size
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        signed_root = torch.sign(observation) * torch.sqrt(observation.abs() + 1e-12)
-        return torch.where(self.is_cov, signed_root, observation) * self.scale
+def side_keys(side: str) -> dict[str, tuple[str, str]]:
+    """TensorDict keys of the learning `side`'s group: observation, action, reward, flags."""
+    if side not in SIDES:
+        raise ValueError(f"side must be one of {SIDES}, got {side!r}")
+    names = ("observation", "action", "state_action_value", "reward", "done", "terminated")
+    return {name: (side, name) for name in names}
 
 
-def _mlp(sizes: Sequence[int], out: int, activation=nn.ReLU) -> nn.Sequential:
-    layers: list[nn.Module] = []
-    for a, b in itertools.pairwise(sizes):
-        layers += [nn.Linear(a, b), activation()]
-    layers.append(nn.Linear(sizes[-1], out))
-    return nn.Sequential(*layers)
-
-
-class ActorNetwork(nn.Module):
-    """Observation → feature extractor → hidden layers → tanh action in [-1, 1]."""
-
-    def __init__(self, encoder: ObservationEncoder, agent: AgentConfig, action_size: int):
-        super().__init__()
-        net = agent.network
-        self.encoder = encoder
-        self.body = _mlp([encoder.size, net.features, *net.hidden], action_size)
-        with torch.no_grad():  # start near the centre of the action box
-            self.body[-1].weight.mul_(0.1)
-            self.body[-1].bias.zero_()
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.body(self.encoder(observation)))
-
-
-class CriticNetwork(nn.Module):
-    """Q(observation, action): observation features, then with the action, hidden layers."""
-
-    def __init__(self, encoder: ObservationEncoder, agent: AgentConfig, action_size: int):
-        super().__init__()
-        net = agent.network
-        self.encoder = encoder
-        self.features = nn.Sequential(nn.Linear(encoder.size, net.features), nn.ReLU())
-        self.head = _mlp([net.features + action_size, *net.hidden], 1)
-
-    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        features = self.features(self.encoder(observation))
-        return self.head(torch.cat([features, action], dim=-1))
+OBSERVATION = side_keys("commander")["observation"]
+ACTION = side_keys("commander")["action"]
+STATE_ACTION_VALUE = side_keys("commander")["state_action_value"]
 
 
 def stage_scenario_config(stage: StageConfig) -> ScenarioConfig:
@@ -112,18 +53,36 @@ def make_env(
     )
 
 
-def make_actor(agent: AgentConfig, scenario: ScenarioConfig) -> TensorDictModule:
-    network = ActorNetwork(ObservationEncoder(scenario), agent, scenario.action.action_size)
-    return TensorDictModule(network, in_keys=[OBSERVATION], out_keys=[ACTION])
+def make_actor(
+    agent: AgentConfig, scenario: ScenarioConfig, side: str = "commander"
+) -> TensorDictModule:
+    net, keys = agent.network, side_keys(side)
+    network = ActorNetwork(
+        ObservationEncoder(scenario), net.features, net.hidden, scenario.action.action_size
+    )
+    return TensorDictModule(network, in_keys=[keys["observation"]], out_keys=[keys["action"]])
 
 
-def make_critic(agent: AgentConfig, scenario: ScenarioConfig) -> TensorDictModule:
-    network = CriticNetwork(ObservationEncoder(scenario), agent, scenario.action.action_size)
-    return TensorDictModule(network, in_keys=[OBSERVATION, ACTION], out_keys=[STATE_ACTION_VALUE])
+def make_critic(
+    agent: AgentConfig, scenario: ScenarioConfig, side: str = "commander"
+) -> TensorDictModule:
+    net, keys = agent.network, side_keys(side)
+    network = CriticNetwork(
+        ObservationEncoder(scenario), net.features, net.hidden, scenario.action.action_size
+    )
+    return TensorDictModule(
+        network,
+        in_keys=[keys["observation"], keys["action"]],
+        out_keys=[keys["state_action_value"]],
+    )
 
 
 def make_loss(
-    agent: AgentConfig, actor: TensorDictModule, critic: TensorDictModule, env: EnvBase
+    agent: AgentConfig,
+    actor: TensorDictModule,
+    critic: TensorDictModule,
+    env: EnvBase,
+    side: str = "commander",
 ) -> tuple[TD3Loss, SoftUpdate]:
     """TD3 loss (twin critics, target smoothing, delayed actor) and its target updater."""
     cfg = agent.loss
@@ -137,24 +96,27 @@ def make_loss(
         loss_function="l2",
     )
     loss.make_value_estimator(ValueEstimators.TD0, gamma=cfg.gamma)
+    keys = side_keys(side)
     loss.set_keys(
-        action=ACTION,
-        state_action_value=STATE_ACTION_VALUE,
-        reward=("commander", "reward"),
-        done=("commander", "done"),
-        terminated=("commander", "terminated"),
+        action=keys["action"],
+        state_action_value=keys["state_action_value"],
+        reward=keys["reward"],
+        done=keys["done"],
+        terminated=keys["terminated"],
     )
     return loss, SoftUpdate(loss, tau=cfg.tau)
 
 
-def make_exploration(agent: AgentConfig, env: EnvBase) -> AdditiveGaussianModule:
-    cfg = agent.exploration
+def make_exploration(
+    agent: AgentConfig, env: EnvBase, side: str = "commander"
+) -> AdditiveGaussianModule:
+    cfg, action = agent.exploration, side_keys(side)["action"]
     return AdditiveGaussianModule(
-        spec=env.full_action_spec[ACTION],
+        spec=env.full_action_spec[action],
         sigma_init=float(cfg.sigma_init),
         sigma_end=float(cfg.sigma_end),
         annealing_num_steps=cfg.annealing_frames,
-        action_key=ACTION,
+        action_key=action,
     )
 
 

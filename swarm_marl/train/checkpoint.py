@@ -1,8 +1,4 @@
-"""Run files that hold tensors, all loaded with `torch.load(weights_only=True)`.
-
-Nothing we write needs pickled code, so nothing we read may run any: a file whose
-pickle names a class or a function (a crafted `__reduce__`, an old pickled format) is
-refused with `CheckpointError`, never executed. Three kinds of file:
+"""Training run files, all loaded weights-only (see `swarm_marl.snapshots`). Three kinds:
 
 * `checkpoint.pt` (`swarm_marl.td3.v2`): everything needed to resume except the replay
   buffer: config, networks, targets, optimisers, exploration, curriculum, counters,
@@ -10,18 +6,15 @@ refused with `CheckpointError`, never executed. Three kinds of file:
 * `replay-<frames>.pt` (`swarm_marl.replay.v1`): the filled part of the replay buffer as
   nested dicts of tensors; written before the checkpoint that names it, so a kill
   between the two leaves the previous pair intact;
-* `policy.pt` (`swarm_marl.policy.v1`): what `eval`, `play`, `render` and opponents need,
-  the actor's weights, its agent and scenario configs and a content hash (a few MB).
+* `policy.pt` (`swarm_marl.policy.v1`, see `swarm_marl.snapshots`): what `eval`, `play`,
+  `render` and opponents need, the actor's weights, configs and content hash (a few MB).
 
 Every write is atomic (`swarm_marl.files.atomic_write`).
 """
 
 from __future__ import annotations
 
-import hashlib
-import pickle
 import random
-import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -31,10 +24,19 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from swarm_marl.files import atomic_write
+from swarm_marl.snapshots import (
+    CHECKPOINT_FORMAT,
+    POLICY_FORMAT,
+    CheckpointError,
+    check_keys,
+    load_policy_file,
+    read_safe,
+    save_policy,
+    state_dict_hash,
+)
 
-FORMAT = "swarm_marl.td3.v2"
+FORMAT = CHECKPOINT_FORMAT
 REPLAY_FORMAT = "swarm_marl.replay.v1"
-POLICY_FORMAT = "swarm_marl.policy.v1"
 CHECKPOINT_KEYS = {
     "config": dict,
     "actor": dict,
@@ -46,51 +48,8 @@ CHECKPOINT_KEYS = {
     "updates": int,
     "evaluations": int,
     "rng": dict,
+    "scenario": dict,
 }
-POLICY_KEYS = {"side": str, "agent": dict, "scenario": dict, "actor": dict, "sha256": str}
-
-
-class CheckpointError(RuntimeError):
-    """A checkpoint that cannot be used; the message says why and what to do."""
-
-
-# ---------------------------------------------------------------------------- reading
-def read_safe(path: str | Path, expected_format: str | tuple[str, ...]) -> dict[str, Any]:
-    """A weights-only `torch.load` of `path`, checked to carry one of the expected formats."""
-    path = Path(path)
-    formats = (expected_format,) if isinstance(expected_format, str) else expected_format
-    if not path.is_file():
-        raise CheckpointError(f"no file at {path}")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as exc:
-        named = re.search(r"GLOBAL ([\w.]+)", str(exc))
-        if named is None:
-            raise CheckpointError(f"{path}: not a readable checkpoint (damaged file)") from None
-        raise CheckpointError(
-            f"{path}: refused to load: the file refers to code ({named.group(1)}), and "
-            "swarm_marl files hold plain tensors and numbers only. It is not safe to open, "
-            "or it was written by an older swarm_marl version that pickled objects"
-        ) from None
-    except Exception as exc:  # torch.load raises many kinds on foreign or damaged files
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise CheckpointError(f"{path}: not a readable checkpoint ({first})") from None
-    found = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-    if found not in formats:
-        raise CheckpointError(
-            f"{path}: not a swarm_marl file of the kind expected "
-            f"(format {found!r}, expected {' or '.join(map(repr, formats))})"
-        )
-    return payload
-
-
-def _check_keys(path: Path, payload: Mapping[str, Any], required: Mapping[str, type]) -> None:
-    missing = sorted(key for key in required if key not in payload)
-    if missing:
-        raise CheckpointError(f"{path}: incomplete file, missing {', '.join(missing)}")
-    wrong = sorted(key for key, kind in required.items() if not isinstance(payload[key], kind))
-    if wrong:
-        raise CheckpointError(f"{path}: damaged file, wrong type for {', '.join(wrong)}")
 
 
 # ---------------------------------------------------------------------------- RNG states
@@ -150,7 +109,7 @@ def load_checkpoint(path: str | Path, restore_rng: bool = False) -> dict[str, An
     if not path.is_file():
         raise CheckpointError(f"no checkpoint at {path}")
     payload = read_safe(path, FORMAT)
-    _check_keys(path, payload, CHECKPOINT_KEYS)
+    check_keys(path, payload, CHECKPOINT_KEYS)
     if restore_rng:
         try:
             restore_rng_state(payload["rng"])
@@ -178,82 +137,6 @@ def load_replay(path: str | Path) -> TensorDict:
         return TensorDict(payload["data"], batch_size=[payload["size"]])
     except (KeyError, RuntimeError, ValueError, TypeError) as exc:
         raise CheckpointError(f"{path}: damaged replay file ({exc})") from None
-
-
-# ---------------------------------------------------------------------------- policies
-def state_dict_hash(state: Mapping[str, torch.Tensor]) -> str:
-    """sha256 over names, dtypes, shapes and bytes of a state dict, in key order."""
-    digest = hashlib.sha256()
-    for name in sorted(state):
-        tensor = state[name].detach().cpu().contiguous().reshape(-1)
-        digest.update(f"{name}|{tensor.dtype}|{tuple(tensor.shape)}|".encode())
-        digest.update(tensor.view(torch.uint8).numpy().tobytes() if tensor.numel() else b"")
-    return digest.hexdigest()
-
-
-def save_policy(
-    path: str | Path,
-    actor_state: Mapping[str, torch.Tensor],
-    agent: Mapping[str, Any],
-    scenario: Mapping[str, Any],
-    side: str = "commander",
-    metadata: Mapping[str, Any] | None = None,
-) -> Path:
-    """Write a policy-only file: a deep copy of the weights, configs and content hash."""
-    weights = {name: tensor.detach().cpu().clone() for name, tensor in actor_state.items()}
-    payload = {
-        "format": POLICY_FORMAT,
-        "side": side,
-        "agent": dict(agent),
-        "scenario": dict(scenario),
-        "actor": weights,
-        "sha256": state_dict_hash(weights),
-        "metadata": dict(metadata or {}),
-    }
-    return atomic_write(path, lambda temporary: torch.save(payload, temporary))
-
-
-def load_policy_file(path: str | Path) -> dict[str, Any]:
-    """Read and verify a policy file (or the `policy.pt` of a run folder).
-
-    A training checkpoint is accepted too (also loaded weights-only): its actor and
-    configs are returned in the policy layout.
-    """
-    path = Path(path)
-    if path.is_dir():
-        path = path / "policy.pt"
-    if not path.is_file():
-        raise CheckpointError(f"no policy file at {path}")
-    payload = read_safe(path, (POLICY_FORMAT, FORMAT))
-    if payload["format"] == FORMAT:
-        _check_keys(path, payload, CHECKPOINT_KEYS)
-        payload = _policy_from_checkpoint(path, payload)
-    _check_keys(path, payload, POLICY_KEYS)
-    if state_dict_hash(payload["actor"]) != payload["sha256"]:
-        raise CheckpointError(f"{path}: weights do not match their recorded hash (damaged file)")
-    return payload
-
-
-def _policy_from_checkpoint(path: Path, checkpoint: Mapping[str, Any]) -> dict[str, Any]:
-    from swarm_marl.config import ConfigError
-    from swarm_marl.train.builders import stage_scenario_config
-    from swarm_marl.train.config import RunConfig
-
-    try:
-        config = RunConfig.model_validate(checkpoint["config"])
-        scenario = stage_scenario_config(config.curriculum.stages[0]).model_dump()
-    except (ValueError, ConfigError) as exc:
-        raise CheckpointError(f"{path}: damaged run config ({str(exc).splitlines()[0]})") from None
-    actor = checkpoint["actor"]
-    return {
-        "format": POLICY_FORMAT,
-        "side": checkpoint.get("side", "commander"),
-        "agent": checkpoint["config"]["agent"],
-        "scenario": scenario,
-        "actor": actor,
-        "sha256": state_dict_hash(actor),
-        "metadata": {"frames": checkpoint["frames"], "source": str(path)},
-    }
 
 
 __all__ = [

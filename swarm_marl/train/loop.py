@@ -247,10 +247,13 @@ class TrainingRun:
             replay_file = replay_name(self.frames)
             # only the filled part of the buffer (its storage is allocated in full)
             save_replay(self.run_dir / replay_file, replay.storage[: len(replay)])
+        stage0 = builders.stage_scenario_config(self.config.curriculum.stages[0]).model_dump()
         save_checkpoint(
             self.run_dir / "checkpoint.pt",
             {
                 "config": self.config.model_dump(),
+                "scenario": stage0,  # what the actor's layout comes from
+                "side": "commander",
                 **self.learner.state_dict(),
                 "curriculum": self.curriculum.state.to_dict(),
                 "frames": self.frames,
@@ -264,12 +267,11 @@ class TrainingRun:
         for stale in self.run_dir.glob("replay-*.pt"):
             if stale.name != replay_file:
                 stale.unlink(missing_ok=True)
-        stage0 = builders.stage_scenario_config(self.config.curriculum.stages[0])
         save_policy(
             self.run_dir / "policy.pt",
             self.learner.actor.state_dict(),
             agent=self.config.agent.model_dump(),
-            scenario=stage0.model_dump(),
+            scenario=stage0,
             side="commander",
             metadata={"frames": self.frames, "stage": self.curriculum.state.stage},
         )
