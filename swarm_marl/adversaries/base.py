@@ -36,7 +36,7 @@ from swarm_marl.core.rng import BatchRandom
 class StrategyParams(BaseModel):
     """Base for strategy parameters: unknown keys are errors."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 @dataclass(frozen=True)

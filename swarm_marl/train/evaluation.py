@@ -8,6 +8,7 @@ from pathlib import Path
 import torch
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from swarm_marl.config.schema import safe_name
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.train.config import StageConfig
@@ -50,7 +51,7 @@ def write_gifs(run_dir: Path, gifs: dict[str, list] | None, frames: int) -> None
     from swarm_marl.envs.render import write_video
 
     for name, shots in gifs.items():
-        write_video(shots, run_dir / "episodes" / f"{frames:08d}_{name}.gif")
+        write_video(shots, run_dir / "episodes" / f"{frames:08d}_{safe_name(Path(name).stem)}.gif")
 
 
 __all__ = ["EVAL_SEED", "evaluate", "write_gifs"]
