@@ -35,6 +35,7 @@ from swarm_marl.core import (
     rollout,
 )
 from swarm_marl.core.memory import check_memory
+from swarm_marl.core.rng import Seed, check_seeds
 from swarm_marl.observation import SwarmObserver, observation_size
 from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
@@ -194,16 +195,20 @@ class SwarmEngagement:
     # ------------------------------------------------------------------ reset / step
     def reset(
         self,
-        seed: int | Sequence[int] | None = None,
+        seed: Seed | Sequence[Seed] | None = None,
         env_ids: torch.Tensor | Sequence[int] | None = None,
     ) -> None:
         """Respawn environments `env_ids` (all by default).
 
-        `seed`: an int seeds environment i from (seed, i), so the same seed gives the same
+        `seed`: one seed seeds environment i from (seed, i), so the same seed gives the same
         episode whatever the batch size; a sequence gives one seed per listed environment;
-        None continues each environment's random streams (a new, different episode).
+        None continues each environment's random streams (a new, different episode). A
+        seed is an integer in [0, 2**64) (`swarm_marl.core.rng.check_seed`); a bad one
+        raises before anything changes.
         """
         ids = self._env_ids(env_ids)
+        if seed is not None:
+            seed = check_seeds(seed)
         if ids.numel() == 0:
             return
         if seed is not None:

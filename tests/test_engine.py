@@ -226,3 +226,30 @@ def test_a_full_episode_ends_and_clears_the_easy_stage_with_pursuit():
             break
     assert out.terminated.all()
     assert (engine.episode_totals["eliminated"] > 40).all()
+
+
+def test_reset_seeds_follow_the_one_seed_rule():
+    import numpy as np
+
+    def spawn(seed, **kwargs):
+        engine = SwarmEngagement("paper_s1", num_envs=2, seed=0)
+        engine.reset(seed=seed, **kwargs)
+        return engine.commander_state.clone()
+
+    reference = spawn(3)
+    for seed in (np.int64(3), np.uint16(3), torch.tensor(3), np.array(3)):
+        assert torch.equal(spawn(seed), reference)
+    per_env = spawn([np.int64(3), torch.tensor(4)], env_ids=[0, 1])
+    assert torch.equal(per_env, spawn([3, 4], env_ids=[0, 1]))
+    assert torch.equal(spawn(2**64 - 1), spawn(2**64 - 1))
+    engine = SwarmEngagement("paper_s1", num_envs=2, seed=0)
+    before = engine.commander_state.clone(), engine.spawn_rng.get_state()
+    for seed, error in ((-1, ValueError), (2**64, ValueError), (True, TypeError), (1.5, TypeError)):
+        with pytest.raises(error, match="seed"):
+            engine.reset(seed=seed)
+        with pytest.raises(error, match="seed"):
+            engine.reset(seed=seed, env_ids=[])  # checked even when nothing is reset
+    assert torch.equal(engine.commander_state, before[0])
+    assert torch.equal(engine.spawn_rng.keys, before[1]["keys"])
+    with pytest.raises(ValueError, match="seed must lie"):
+        SwarmEngagement("paper_s1", seed=-1)

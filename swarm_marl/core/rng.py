@@ -9,17 +9,58 @@ integer mixer. Consequences:
   on the batch size or on the other environments (batch entries are independent);
 * a partial reset re-keys just the chosen environments;
 * results are identical on every device (integer arithmetic).
+
+Seeds (one rule for the engine and every environment view, `check_seed`): an integral
+value - a Python int, a numpy integer, or a 0-d integer array or tensor - in
+[0, 2**64). Booleans, floats and anything else are a TypeError, values outside the
+range a ValueError; nothing wraps around.
 """
 
 from __future__ import annotations
 
 import math
+import operator
 from collections.abc import Sequence
 
+import numpy as np
 import torch
 
 MASK32 = 0xFFFFFFFF
 GOLDEN = 0x9E3779B9
+SEED_LIMIT = 2**64
+"""Seeds lie in [0, SEED_LIMIT): every bit of a 64-bit seed reaches the stream keys."""
+
+Seed = int | np.integer | np.ndarray | torch.Tensor
+"""What `check_seed` accepts (arrays and tensors: 0-d, integer dtype)."""
+
+
+def check_seed(seed: object, name: str = "seed") -> int:
+    """`seed` as a Python int in [0, 2**64), or a TypeError / ValueError naming `name`."""
+    is_bool = isinstance(seed, (bool, np.bool_)) or (
+        isinstance(seed, (np.ndarray, torch.Tensor)) and seed.dtype in (np.bool_, torch.bool)
+    )
+    is_multi = isinstance(seed, (np.ndarray, torch.Tensor)) and seed.ndim != 0
+    try:
+        if is_bool or is_multi:
+            raise TypeError
+        value = operator.index(seed)  # int, numpy integers, 0-d integer arrays and tensors
+    except TypeError:
+        raise TypeError(
+            f"{name} must be an integer (int, numpy integer or 0-d integer tensor) in "
+            f"[0, 2**64) or None, got {seed!r} ({type(seed).__name__})"
+        ) from None
+    if not 0 <= value < SEED_LIMIT:
+        raise ValueError(f"{name} must lie in [0, 2**64), got {value}")
+    return value
+
+
+def check_seeds(seed: object, name: str = "seed") -> int | list[int]:
+    """One seed (`check_seed`), or a list/tuple/1-d array or tensor of seeds, as Python ints."""
+    if isinstance(seed, (list, tuple)) or (
+        isinstance(seed, (np.ndarray, torch.Tensor)) and seed.ndim == 1
+    ):
+        return [check_seed(s, f"{name}[{i}]") for i, s in enumerate(seed)]
+    return check_seed(seed, name)
 
 
 def mix32(x: torch.Tensor) -> torch.Tensor:
@@ -43,11 +84,12 @@ def mix32_int(x: int) -> int:
 
 
 def derive_keys(seed: int | Sequence[int], stream_ids: torch.Tensor, salt: int = 0) -> torch.Tensor:
-    """int64 32-bit keys of streams `stream_ids` from an integer seed (any size of int).
+    """int64 32-bit keys of streams `stream_ids` from a seed in [0, 2**64) (`check_seed`).
 
-    `seed` is one int for every stream, or one int per stream.
+    `seed` is one seed for every stream, or one seed per stream.
     """
-    seeds = [seed] if isinstance(seed, int) else list(seed)
+    checked = check_seeds(seed)
+    seeds = [checked] if isinstance(checked, int) else checked
     halves = [[s & MASK32 for s in seeds], [(s >> 32) & MASK32 for s in seeds]]
     low, high = torch.tensor(halves, dtype=torch.int64, device=stream_ids.device)
     base = mix32(low ^ mix32(high))
@@ -81,13 +123,17 @@ class BatchRandom:
         self._elements: dict[int, torch.Tensor] = {}  # element indices per draw size
         self.seed(seed)
 
-    def seed(self, seed: int | Sequence[int], env_ids: torch.Tensor | None = None) -> None:
-        """Re-key `env_ids` (all by default): from one int, or one int per environment."""
+    def seed(self, seed: Seed | Sequence[Seed], env_ids: torch.Tensor | None = None) -> None:
+        """Re-key `env_ids` (all by default): from one seed, or one seed per environment.
+
+        Seeds follow `check_seed` (integers in [0, 2**64)).
+        """
         ids = self._ids(env_ids)
-        if isinstance(seed, int):
-            keys = derive_keys(seed, ids, self.salt)
+        checked = check_seeds(seed)
+        if isinstance(checked, int):
+            keys = derive_keys(checked, ids, self.salt)
         else:
-            seeds = [int(s) for s in seed]
+            seeds = checked
             if len(seeds) != len(ids):
                 raise ValueError(f"seed: got {len(seeds)} seeds for {len(ids)} environments")
             keys = derive_keys(seeds, torch.zeros_like(ids), self.salt)

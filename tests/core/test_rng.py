@@ -85,3 +85,46 @@ def test_python_and_tensor_mixers_agree():
     values = [0, 1, 2**31, 2**32 - 1, 123456789, 2**40 + 17]
     tensor = mix32(torch.tensor(values, dtype=torch.int64)).tolist()
     assert tensor == [mix32_int(v) for v in values]
+
+
+def test_check_seed_accepts_every_integral_type_in_range():
+    import numpy as np
+
+    from swarm_marl.core.rng import check_seed
+
+    for seed in (3, np.int64(3), np.uint8(3), np.array(3), torch.tensor(3)):
+        value = check_seed(seed)
+        assert value == 3 and type(value) is int
+    assert check_seed(2**64 - 1) == 2**64 - 1
+    assert check_seed(np.uint64(2**64 - 1)) == 2**64 - 1
+
+
+def test_check_seed_rejects_without_wrapping():
+    import numpy as np
+    import pytest
+
+    from swarm_marl.core.rng import check_seed, check_seeds
+
+    for seed in (-1, 2**64, 2**64 + 3, np.int64(-5)):
+        with pytest.raises(ValueError, match=r"seed must lie in \[0, 2\*\*64\)"):
+            check_seed(seed)
+    for seed in (True, np.True_, torch.tensor(True), 1.0, "3", None, torch.tensor([3])):
+        with pytest.raises(TypeError, match="seed must be an integer"):
+            check_seed(seed)
+    with pytest.raises(ValueError, match=r"env_seed\[1\] must lie"):
+        check_seeds([1, -1], "env_seed")
+    assert check_seeds(np.array([1, 2])) == [1, 2]
+
+
+def test_streams_reject_out_of_range_seeds_and_use_all_64_bits():
+    import pytest
+
+    rng = BatchRandom(2)
+    with pytest.raises(ValueError, match="seed must lie"):
+        rng.seed(2**64 + 3)  # used to alias seed 3
+    with pytest.raises(ValueError, match=r"seed\[0\] must lie"):
+        rng.seed([-1, 0])
+    a, b = BatchRandom(1), BatchRandom(1)
+    a.seed(3)
+    b.seed(3 + 2**32)
+    assert not torch.equal(a.uniform((8,)), b.uniform((8,)))
