@@ -41,18 +41,28 @@ class DecodedAction:
 
 
 def check_action(name: str, action: torch.Tensor, num_envs: int, size: int) -> torch.Tensor:
-    """Validate a (B, size) action: a clear error naming `name` and the problem."""
+    """Validate a (B, size) action and clip it to [-1, 1] as float32.
+
+    Dtype: float16, bfloat16, float32 or float64, else a TypeError. NaN or inf: a
+    ValueError saying which. Finite values outside [-1, 1] (also float64 values beyond
+    the float32 range) are clipped before the cast. Errors name `name`.
+    """
     if not isinstance(action, torch.Tensor):
         raise TypeError(f"{name}: action must be a torch.Tensor of shape ({num_envs}, {size})")
     if tuple(action.shape) != (num_envs, size):
         raise ValueError(
             f"{name}: action must have shape ({num_envs}, {size}), got {tuple(action.shape)}"
         )
-    if not action.dtype.is_floating_point:
-        raise TypeError(f"{name}: action dtype must be floating point, got {action.dtype}")
+    if action.dtype not in (torch.float16, torch.bfloat16, torch.float32, torch.float64):
+        raise TypeError(
+            f"{name}: action dtype must be floating point (float16, float32 or float64), "
+            f"got {action.dtype}"
+        )
     if not bool(torch.isfinite(action).all()):
-        raise ValueError(f"{name}: action contains NaN or inf")
-    return action.to(torch.float32).clamp(-1.0, 1.0)
+        found = [("NaN", torch.isnan(action)), ("inf", torch.isinf(action))]
+        which = " and ".join(label for label, where in found if bool(where.any()))
+        raise ValueError(f"{name}: action contains {which}")
+    return action.clamp(-1.0, 1.0).to(torch.float32)
 
 
 class GroupController:

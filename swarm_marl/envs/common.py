@@ -7,9 +7,15 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+import torch
 
+from swarm_marl.control import check_action
+from swarm_marl.core.rng import check_seed
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.envs.options import adversary_strategy, scenario_overrides
+
+NUMPY_ACTION_DTYPES = (np.float16, np.float32, np.float64)
+"""Accepted dtypes of a numpy action (lists become float64 when they hold floats)."""
 
 
 def build_engine(
@@ -35,6 +41,33 @@ def build_engine(
         overrides=scenario_overrides(max_cycles, overrides, config_keys),
         adversary_strategy=adversary_strategy(adversary),
     )
+
+
+def optional_seed(seed: object) -> int | None:
+    """`None`, or the seed as a Python int (`swarm_marl.core.rng.check_seed`)."""
+    return None if seed is None else check_seed(seed)
+
+
+def single_action(name: str, action: Any, size: int) -> torch.Tensor:
+    """(1, size) float32 tensor from one agent's action: an array, list or tensor.
+
+    The rule of every view: dtype float16, float32 or float64 (a TypeError otherwise,
+    also for integer and boolean arrays), shape (size,), no NaN or inf (a ValueError
+    saying which); finite values outside [-1, 1] are clipped (`control.check_action`).
+    """
+    if isinstance(action, torch.Tensor):
+        tensor = action.detach().cpu()
+    else:
+        array = np.asarray(action)
+        if array.dtype not in NUMPY_ACTION_DTYPES:
+            raise TypeError(
+                f"{name}: action dtype must be floating point (float16, float32 or float64), "
+                f"got {array.dtype}"
+            )
+        tensor = torch.tensor(array)  # a copy: read-only arrays are fine
+    if tuple(tensor.shape) != (size,):
+        raise ValueError(f"{name}: action must have shape ({size},), got {tuple(tensor.shape)}")
+    return check_action(name, tensor[None], 1, size)
 
 
 INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups", "step")

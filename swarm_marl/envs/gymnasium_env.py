@@ -3,7 +3,10 @@
 Registered on `import swarm_marl` as `swarm_marl/Commander-v0` (any scenario through
 the `scenario` keyword), e.g. `gymnasium.make("swarm_marl/Commander-v0", scenario="paper_s1")`.
 Observation, action, reward and episode end are the PettingZoo `commander_0` agent's
-(see `swarm_marl.envs.pettingzoo_env`). Works with Stable-Baselines3.
+(see `swarm_marl.envs.pettingzoo_env`), and so are the rules for seeds (`reset(seed=s)`,
+s an integer in [0, 2**64), numpy integers included) and actions (float16/32/64; other
+dtypes a TypeError; NaN/inf a ValueError; finite out-of-range values clipped silently).
+Works with Stable-Baselines3.
 """
 
 from __future__ import annotations
@@ -13,10 +16,15 @@ from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
-import torch
 
 from swarm_marl.config import ConfigError
-from swarm_marl.envs.common import ViewRenderer, build_engine, episode_info
+from swarm_marl.envs.common import (
+    ViewRenderer,
+    build_engine,
+    episode_info,
+    optional_seed,
+    single_action,
+)
 from swarm_marl.envs.options import EXTERNAL
 from swarm_marl.observation import observation_bounds
 
@@ -52,6 +60,8 @@ class CommanderEnv(gymnasium.Env):
         self._needs_reset = True
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode; `seed` (an integer in [0, 2**64)) makes it reproducible."""
+        seed = optional_seed(seed)  # before Gymnasium's own check, which refuses numpy ints
         super().reset(seed=seed)
         self.engine.reset(seed=seed)
         self.engine.last_decoded = {}
@@ -61,16 +71,8 @@ class CommanderEnv(gymnasium.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("step() called before reset() or after the episode ended")
-        array = np.asarray(action)
-        if array.dtype.kind not in "fiu":
-            raise TypeError(f"commander: action must be numeric, got dtype {array.dtype}")
-        if array.shape != self.action_space.shape:
-            raise ValueError(
-                f"commander: action must have shape {self.action_space.shape}, got {array.shape}"
-            )
-        if not np.isfinite(array).all():
-            raise ValueError("commander: action contains NaN or inf")
-        outcome = self.engine.step(torch.as_tensor(array, dtype=torch.float32)[None])
+        tensor = single_action("commander", action, self.engine.action_size)
+        outcome = self.engine.step(tensor)
         terminated, truncated = bool(outcome.terminated[0]), bool(outcome.truncated[0])
         self._needs_reset = terminated or truncated
         if self.render_mode == "human":

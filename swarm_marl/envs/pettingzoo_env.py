@@ -37,8 +37,11 @@ declared Box, also for swarms with one unit, coincident units or none left.
 `a[0]` picks the group count (five equal bins of [-1, 1] → 1..5); slot g is
 `a[1+4g : 5+4g] = [μ_v, μ_ω, σ²_v, σ²_ω]`, means scaled to the control bounds and
 variances to [0, std_max²]. Groups take slots west to east (by centroid x); unused slots
-are ignored. Finite values outside [-1, 1] are clipped; NaN/inf, wrong shapes, non-float
-dtypes and unknown agents are errors that leave the environment usable.
+are ignored. Actions are float16, float32 or float64 arrays (a list of floats is
+float64); other dtypes (integers, booleans, objects) are a TypeError naming the agent.
+Finite values outside [-1, 1] are clipped, silently (float64 values beyond the float32
+range too); NaN or inf is a ValueError saying which. Wrong shapes and unknown agents are
+errors too; every error leaves the environment as it was.
 
 ### Rewards
 
@@ -51,6 +54,14 @@ reward by default (zero-sum) or its own weights (`adversary_reward`).
 
 Termination: all attackers eliminated or leaked, or no controlled unit left.
 Truncation: `max_cycles` decision steps (40 in `paper_s1`).
+
+### Seeding
+
+`reset(seed=s)` with an integer in [0, 2**64): a Python int, a numpy integer or a 0-d
+integer tensor (`swarm_marl.core.rng.check_seed`; booleans and other types are a
+TypeError, values out of range a ValueError, nothing wraps). The same seed gives the
+same episode in every view (parallel, AEC, Gymnasium, env 0 of the batched TorchRL env).
+`reset()` without a seed continues the random streams; a new env starts from OS entropy.
 
 ### Arguments
 
@@ -85,9 +96,16 @@ import gymnasium
 import numpy as np
 import torch
 from pettingzoo import ParallelEnv
+from pettingzoo.utils.wrappers import BaseWrapper
 
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.envs.common import ViewRenderer, build_engine, episode_info
+from swarm_marl.envs.common import (
+    ViewRenderer,
+    build_engine,
+    episode_info,
+    optional_seed,
+    single_action,
+)
 from swarm_marl.envs.options import EXTERNAL
 from swarm_marl.observation import observation_bounds
 
@@ -191,7 +209,8 @@ class SwarmEngagementEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        self.engine.reset(seed=seed)
+        """Start an episode; `seed` (an integer in [0, 2**64)) makes it reproducible."""
+        self.engine.reset(seed=optional_seed(seed))
         self.agents = self.possible_agents[:]
         self._needs_reset = False
         self.engine.last_decoded = {}
@@ -231,18 +250,8 @@ class SwarmEngagementEnv(ParallelEnv):
         missing = set(self.agents) - set(actions)
         if missing:
             raise ValueError(f"missing actions for agents {sorted(missing)}")
-        tensors = {}
         size = self.engine.action_size
-        for agent, action in actions.items():
-            array = np.asarray(action)
-            if array.dtype.kind not in "fiu":
-                raise TypeError(f"{agent}: action must be numeric, got dtype {array.dtype}")
-            if array.shape != (size,):
-                raise ValueError(f"{agent}: action must have shape ({size},), got {array.shape}")
-            if not np.isfinite(array).all():
-                raise ValueError(f"{agent}: action contains NaN or inf")
-            tensors[agent] = torch.as_tensor(array, dtype=torch.float32)[None]
-        return tensors
+        return {agent: single_action(agent, action, size) for agent, action in actions.items()}
 
     def _observations(self, observations: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
         """Observations of the agents acting this step (float32 numpy)."""
@@ -259,3 +268,20 @@ class SwarmEngagementEnv(ParallelEnv):
 
     def close(self) -> None:
         self._renderer.close()
+
+
+class CheckedActionWrapper(BaseWrapper):
+    """AEC wrapper: checks each agent's action when it is given, not at the cycle's end.
+
+    `parallel_to_aec` hands the actions to the parallel env after the last agent acts,
+    so without this a bad action of an earlier agent would surface later and stay
+    stored. The check is the parallel env's own (`single_action`); nothing is clipped
+    here (the env clips out-of-range values itself, without a warning).
+    """
+
+    def step(self, action: Any) -> None:
+        agent = self.agent_selection
+        done = self.terminations.get(agent, False) or self.truncations.get(agent, False)
+        if action is not None and not done:
+            single_action(agent, action, self.action_space(agent).shape[0])
+        super().step(action)

@@ -55,8 +55,10 @@ def test_bad_input():
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"shape \(21,\)"):
         env.step(np.zeros(3, np.float32))
-    with pytest.raises(ValueError, match="NaN or inf"):
+    with pytest.raises(ValueError, match="commander: action contains NaN"):
         env.step(np.full(21, np.nan, np.float32))
+    with pytest.raises(TypeError, match="commander: action dtype must be floating point"):
+        env.step(np.zeros(21, np.int64))
     env.step(np.zeros(21, np.float32))
     with pytest.raises(ConfigError, match="needs a scripted adversary"):
         gymnasium.make(ENV_ID, adversary="external")

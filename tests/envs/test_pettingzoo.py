@@ -227,8 +227,10 @@ class TestBadInput:
                 ValueError,
                 "commander_0: action contains NaN",
             ),
-            ({"commander_0": np.full(21, np.inf, np.float32)}, ValueError, "NaN or inf"),
-            ({"commander_0": np.array(["a"] * 21)}, TypeError, "must be numeric"),
+            ({"commander_0": np.full(21, np.inf, np.float32)}, ValueError, "contains inf"),
+            ({"commander_0": np.array(["a"] * 21)}, TypeError, "dtype must be floating point"),
+            ({"commander_0": np.zeros(21, np.int64)}, TypeError, "dtype must be floating point"),
+            ({"commander_0": np.zeros(21, np.uint8)}, TypeError, "float16, float32 or float64"),
             (
                 {"commander_0": np.zeros(21), "commander_1": np.zeros(21)},
                 ValueError,
