@@ -325,7 +325,7 @@ def benchmark_torchrl(
     for num_envs in sizes:
         count = steps or (100 if num_envs <= 64 else 30 if num_envs <= 1024 else 10)
         before = _rss_mib()
-        env = make_torchrl_env(scenario, num_envs=num_envs)
+        env = make_torchrl_env(scenario, num_envs=num_envs, seed=0)
         td = env.reset()
         draw = BenchActions(actions, num_envs, env.engine.action_size)
         seconds = 0.0

@@ -111,8 +111,11 @@ def format_validation_error(source: str, exc: ValidationError) -> str:
             parts.append(str(context["key"]))
             value = context["value"]
         loc = ".".join(parts) or "top level"
-        got = f" (got {value!r})" if err["type"] != "missing" else ""
-        lines.append(f"{source}: {loc}: {err['msg']}{got}")
+        # a whole section as "got" would bury the message (model-level checks)
+        shown = err["type"] != "missing" and not isinstance(value, dict)
+        got = f" (got {value!r})" if shown else ""
+        message = err["msg"].removeprefix("Value error, ")
+        lines.append(f"{source}: {loc}: {message}{got}")
     return "\n".join(lines)
 
 

@@ -150,10 +150,40 @@ class RunConfig(Section):
     tensorboard: bool = False
     """Also log every metric to TensorBoard (TorchRL's TensorboardLogger) in `<run>/tensorboard`;
     needs the `tensorboard` extra (`pip install "swarm-marl[tensorboard]"`)."""
+    side: Literal["commander", "adversary"] = "commander"
+    """Which side learns; the other is driven by `opponent`."""
+    opponent: str | None = None
+    """Driver of the other side: `scripted:<name>`, `policy:<file or run folder>` or
+    `pool:<folder>` (see `swarm_marl.opponents`); None: each scenario's scripted strategy
+    (only when the commander learns)."""
+
+    @model_validator(mode="after")
+    def _opponent_fits_the_side(self) -> RunConfig:
+        from swarm_marl.opponents import parse_side_spec
+
+        other = "adversary" if self.side == "commander" else "commander"
+        if self.opponent is None:
+            if self.side == "adversary":
+                raise ValueError(
+                    "training the adversary needs an opponent commander: "
+                    "opponent=policy:<file or run folder> or pool:<folder>"
+                )
+            return self
+        try:
+            spec = parse_side_spec(self.opponent, other)
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from None
+        if spec.kind == "external":
+            raise ValueError("opponent: 'external' cannot be trained against (nothing would act)")
+        return self
 
     @property
     def total_frames(self) -> int:
         return self.curriculum.total_frames
+
+    @property
+    def other_side(self) -> str:
+        return "adversary" if self.side == "commander" else "commander"
 
 
 def _load_named(folder: str, name_or_path: str | Path) -> dict[str, Any]:
