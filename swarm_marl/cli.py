@@ -133,20 +133,35 @@ def _figures_table(title: str, rows: dict[str, dict[str, float]]) -> Table:
     return table
 
 
-def _engine(args: argparse.Namespace, num_envs: int) -> SwarmEngagement:
-    """The engine a play / eval / render command asks for (scenario, seed, overrides)."""
-    if args.adversary == "external":
+def adversary_spec(text: str | None) -> str | None:
+    """`--adversary` as a driver spec: a strategy name, a spec, or a policy path."""
+    if text is None or text.partition(":")[0] in ("scripted", "policy", "pool"):
+        return text
+    if text == "external":
         strategies = ", ".join(available_strategies())
         raise ConfigError(
             "adversary: 'external' needs a program that supplies the adversary's actions "
-            f"(the Python API); the CLI plays scripted strategies: {strategies}"
+            f"(the Python API); the CLI plays scripted strategies ({strategies}), "
+            "policy:<file or run folder> or pool:<folder>"
         )
+    if text in available_strategies():
+        return f"scripted:{text}"
+    if Path(text).exists():
+        return f"policy:{text}"
+    raise ConfigError(
+        f"adversary: unknown strategy {text!r}; available: {', '.join(available_strategies())}"
+        " (or policy:<file or run folder>, pool:<folder>)"
+    )
+
+
+def _engine(args: argparse.Namespace, num_envs: int) -> SwarmEngagement:
+    """The engine a play / eval / render command asks for (scenario, seed, overrides)."""
     return SwarmEngagement(
         args.scenario,
         num_envs=num_envs,
         seed=args.seed,
         overrides=args.set,
-        adversary_strategy=args.adversary,
+        adversary=adversary_spec(args.adversary),
     )
 
 
@@ -157,7 +172,7 @@ def _play(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     figures = play_episodes(engine, commander, per_unit=per_unit, frames=frames)
     elapsed = time.perf_counter() - start
-    attackers = engine.strategy.name if engine.strategy else "external"
+    attackers = str(engine.specs["adversary"])
     title = f"{engine.config.name}: {args.commander} commander vs {attackers}"
     console.print(_figures_table(title, {args.commander: figures.summary()}))
     console.print(
@@ -178,11 +193,14 @@ def _train(args: argparse.Namespace) -> int:
     from swarm_marl.train.config import load_saved_run_config
     from swarm_marl.train.run_folder import default_run_dir
 
+    learning = [f"side={args.side}"] if args.side else []
+    if args.opponent:
+        learning.append(f"opponent={adversary_spec(args.opponent) or args.opponent}")
     if args.resume:
         run_dir = Path(args.resume)
-        config = load_saved_run_config(run_dir, args.set)
+        config = load_saved_run_config(run_dir, [*args.set, *learning])
     else:
-        config = load_run_config(args.curriculum, args.agent, args.set)
+        config = load_run_config(args.curriculum, args.agent, [*args.set, *learning])
         run_dir = (
             Path(args.run_dir)
             if args.run_dir
@@ -437,6 +455,19 @@ def build_parser() -> argparse.ArgumentParser:
     )
     train.add_argument("--run-dir", default=None, help="run folder (default: runs/<name>-...)")
     train.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
+    train.add_argument(
+        "--side",
+        choices=["commander", "adversary"],
+        default=None,
+        help="which side learns (default: commander)",
+    )
+    train.add_argument(
+        "--opponent",
+        default=None,
+        metavar="SPEC",
+        help="the other side: scripted:<name> (or a bare strategy name), policy:<file or run "
+        "folder> (or the path), pool:<folder>; default: the scenario's scripted attackers",
+    )
     train.add_argument(
         "--overwrite",
         action="store_true",

@@ -24,8 +24,8 @@ from typing import Any
 
 import torch
 
-from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
-from swarm_marl.config import ScenarioConfig, load_scenario
+from swarm_marl.adversaries import AttackStrategy, EngagementView
+from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario
 from swarm_marl.control import DecodedAction, GroupController, check_action
 from swarm_marl.core import (
     BatchRandom,
@@ -36,7 +36,9 @@ from swarm_marl.core import (
 )
 from swarm_marl.core.memory import check_memory
 from swarm_marl.core.rng import Seed, check_seeds
+from swarm_marl.drivers import Driver, PoolDriver, ScriptedDriver, make_driver
 from swarm_marl.observation import SwarmObserver, observation_size
+from swarm_marl.opponents import SideSpec, parse_side_spec
 from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
 
@@ -55,6 +57,7 @@ COUNTER_KEYS = (
 # Salts keep the random streams of different consumers apart under one seed.
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
 SIDES = ("commander", "adversary")
+_POOL_SALTS = {"commander": 61, "adversary": 67}  # per-side streams of pool draws
 
 
 @dataclass
@@ -80,8 +83,13 @@ class SwarmEngagement:
         device: torch device of every state tensor.
         seed: seed of the first reset; None draws one from the OS.
         overrides: dotted config overrides (`["engagement.kill_probability=0.5"]`).
-        adversary_strategy: registered strategy name; None uses the scenario's;
-            `"external"` means the caller supplies adversary controls every step.
+        adversary: who drives the attackers (see `swarm_marl.opponents`): None (the
+            scenario's scripted strategy), `"scripted:<name>"`, `"policy:<path>"`,
+            `"pool:<folder>"`, or `"external"` (the caller passes its action every step).
+        commander: who drives the controlled swarm: `"external"` (default),
+            `"policy:<path>"` or `"pool:<folder>"`.
+        adversary_strategy: older spelling of `adversary` as a bare strategy name (or
+            `"external"`).
     """
 
     def __init__(
@@ -92,6 +100,8 @@ class SwarmEngagement:
         seed: int | None = None,
         overrides: Iterable[str] | Mapping[str, Any] = (),
         adversary_strategy: str | None = None,
+        adversary: str | SideSpec | None = None,
+        commander: str | SideSpec = "external",
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
@@ -115,11 +125,12 @@ class SwarmEngagement:
 
         self.timer = PhaseTimer(enabled=False)
         """Set `timer.enabled = True` to account step time per phase (benchmarks)."""
-        self.strategy: AttackStrategy | None = None
-        name = cfg.adversary.strategy.name if adversary_strategy is None else adversary_strategy
-        if name != "external":
-            params = cfg.adversary.strategy.params if name == cfg.adversary.strategy.name else {}
-            self.strategy = make_strategy(name, params, cfg, num_envs)
+        specs = {
+            "commander": parse_side_spec(commander, "commander"),
+            "adversary": self._adversary_spec(adversary, adversary_strategy),
+        }
+        self.specs: dict[str, SideSpec] = specs
+        """Who drives each side (`str(spec)` gives the spec text back)."""
 
         self.spawn_rng = BatchRandom(num_envs, self.device, salt=_SPAWN_SALT)
         self.engagement_rng = BatchRandom(num_envs, self.device, salt=_ENGAGEMENT_SALT)
@@ -132,6 +143,18 @@ class SwarmEngagement:
         self.action_size = cfg.action.action_size
         self.last_decoded: dict[str, DecodedAction] = {}
         self.last_observations: dict[str, torch.Tensor] = {}
+        strategy = cfg.adversary.strategy
+        self.drivers: dict[str, Driver | None] = {
+            side: make_driver(
+                side,
+                spec,
+                self,
+                strategy_params=strategy.params if spec.target == strategy.name else {},
+                salt=_POOL_SALTS[side],
+            )
+            for side, spec in specs.items()
+        }
+        """The driver of each side the caller does not act for (None: external)."""
 
         self.commander_state = torch.zeros(
             num_envs, self.num_commander_units, 5, device=self.device
@@ -153,15 +176,39 @@ class SwarmEngagement:
         self.reset(seed=random.SystemRandom().randrange(2**31) if seed is None else seed)
 
     # ------------------------------------------------------------------ state access
+    def _adversary_spec(
+        self, adversary: str | SideSpec | None, adversary_strategy: str | None
+    ) -> SideSpec:
+        if adversary is not None and adversary_strategy is not None:
+            raise ConfigError("adversary: give `adversary` or `adversary_strategy`, not both")
+        if adversary is None and adversary_strategy not in (None, "external"):
+            adversary = f"scripted:{adversary_strategy}"
+        elif adversary is None:
+            adversary = adversary_strategy or f"scripted:{self.config.adversary.strategy.name}"
+        return parse_side_spec(adversary, "adversary")
+
     @property
     def random_streams(self) -> tuple[BatchRandom, ...]:
+        pools = tuple(d.rng for d in self.drivers.values() if isinstance(d, PoolDriver))
         return (
             self.spawn_rng,
             self.engagement_rng,
             self.adversary_rng,
             self.commander_rng,
             self.stats_rng,
+            *pools,
         )
+
+    @property
+    def external_sides(self) -> tuple[str, ...]:
+        """Sides whose action the caller passes to `step` (their drivers are None)."""
+        return tuple(side for side in SIDES if self.drivers[side] is None)
+
+    @property
+    def strategy(self) -> AttackStrategy | None:
+        """The adversary's scripted strategy, when a single one drives it."""
+        driver = self.drivers["adversary"]
+        return driver.strategy if isinstance(driver, ScriptedDriver) else None
 
     @property
     def time(self) -> torch.Tensor:
@@ -223,14 +270,16 @@ class SwarmEngagement:
             total[ids] = 0
         self.observer.reset(ids)
         self.group_controller.forget(ids)
-        if self.strategy is not None:
-            self.strategy.reset(ids, self.adversary_view(), self.adversary_rng)
+        for driver in self.drivers.values():
+            if driver is not None:
+                driver.reset(self, ids)
 
     def scripted_adversary_controls(self) -> torch.Tensor:
-        """(B, Na, 2) controls from the scripted strategy for the current state."""
-        if self.strategy is None:
+        """(B, Na, 2) controls from the adversary's driver for the current state."""
+        driver = self.drivers["adversary"]
+        if driver is None:
             raise RuntimeError("adversary is external: pass adversary_controls to step_controls")
-        return self.strategy.controls(self.adversary_view(), self.adversary_rng)
+        return driver.step(self)[0]
 
     def _check_controls(self, name: str, controls: torch.Tensor, num_units: int) -> torch.Tensor:
         expected = (self.num_envs, num_units, 2)
@@ -335,7 +384,7 @@ class SwarmEngagement:
     # ------------------------------------------------------------------ high level
     @property
     def external_adversary(self) -> bool:
-        return self.strategy is None
+        return self.drivers["adversary"] is None
 
     def observe(
         self, env_ids: torch.Tensor | Sequence[int] | None = None
@@ -368,25 +417,33 @@ class SwarmEngagement:
         return self.group_controller.decode(action, state, alive, rng, side=side)
 
     def step(
-        self, commander_action: torch.Tensor, adversary_action: torch.Tensor | None = None
+        self,
+        commander_action: torch.Tensor | None = None,
+        adversary_action: torch.Tensor | None = None,
     ) -> StepOutcome:
         """One full decision step from high-level actions (paper Algorithm 1).
 
-        Decodes the commander's (and an external adversary's) action into per-unit
-        controls, advances the simulation, and observes the new state. A scripted
-        adversary ignores `adversary_action`; an external one requires it.
+        Decodes each external side's action into per-unit controls (a driven side's
+        driver acts instead, and an action given for it is ignored), advances the
+        simulation, and observes the new state. Every external action is checked before
+        anything changes.
         """
-        if self.external_adversary and adversary_action is None:
-            raise ValueError("adversary is external: pass adversary_action to step")
-        if self.external_adversary:  # check both actions before anything changes
-            check_action("adversary", adversary_action, self.num_envs, self.action_size)
-        decoded = {"commander": self.decode("commander", commander_action)}
-        if self.external_adversary:
-            decoded["adversary"] = self.decode("adversary", adversary_action)
-            adversary_controls = decoded["adversary"].controls
-        else:
-            adversary_controls = None
-        outcome = self.step_controls(decoded["commander"].controls, adversary_controls)
+        given = {"commander": commander_action, "adversary": adversary_action}
+        for side in self.external_sides:
+            if given[side] is None:
+                raise ValueError(f"{side} is external: pass {side}_action to step")
+            check_action(side, given[side], self.num_envs, self.action_size)
+        decoded: dict[str, DecodedAction] = {}
+        controls: dict[str, torch.Tensor] = {}
+        for side in self.external_sides:
+            decoded[side] = self.decode(side, given[side])
+            controls[side] = decoded[side].controls
+        for side, driver in self.drivers.items():
+            if driver is not None:
+                controls[side], side_decoded = driver.step(self)
+                if side_decoded is not None:
+                    decoded[side] = side_decoded
+        outcome = self.step_controls(controls["commander"], controls["adversary"])
         with self.timer.phase("observation"):
             outcome.observations = self.observe()
         outcome.decoded = decoded

@@ -27,6 +27,7 @@ class EpisodeFigures:
     leaked: torch.Tensor
     lost: torch.Tensor
     num_attackers: int
+    adversary_returns: torch.Tensor | None = None  # the adversary side's reward sums
 
     @property
     def cleared(self) -> torch.Tensor:
@@ -47,17 +48,25 @@ class EpisodeFigures:
         }
 
 
+Agent = Callable[[SwarmEngagement], torch.Tensor]
+
+
 def play_episodes(
     engine: SwarmEngagement,
-    commander: Callable[[SwarmEngagement], torch.Tensor],
+    commander: Agent | None = None,
     per_unit: bool = False,
     frames: list[np.ndarray] | None = None,
+    adversary: Agent | None = None,
 ) -> EpisodeFigures:
     """Play one episode in every environment of `engine` from its current state.
 
-    With `frames`, a picture of environment 0 is appended at the start and after every
-    step it plays.
+    `commander` / `adversary` act for the engine's external sides (a side the engine
+    drives itself needs none). With `frames`, a picture of environment 0 is appended at
+    the start and after every step it plays. Returns are the commander's.
     """
+    for side, agent in (("commander", commander), ("adversary", adversary)):
+        if side in engine.external_sides and agent is None:
+            raise ValueError(f"{side} is external in this engine: pass a {side} to play it")
     renderer = None
     engine.observe()
     if frames is not None:
@@ -69,15 +78,21 @@ def play_episodes(
     running = torch.ones(num_envs, dtype=torch.bool, device=engine.device)
     zeros = lambda: torch.zeros(num_envs, device=engine.device)  # noqa: E731
     steps, returns, eliminated, leaked, lost = zeros(), zeros(), zeros(), zeros(), zeros()
+    adversary_returns = zeros()
     while bool(running.any()):
-        out: StepOutcome = (
-            engine.step_controls(commander(engine)) if per_unit else engine.step(commander(engine))
-        )
+        if per_unit:
+            out: StepOutcome = engine.step_controls(commander(engine))
+        else:
+            out = engine.step(
+                commander(engine) if commander is not None else None,
+                adversary(engine) if adversary is not None else None,
+            )
         if per_unit:
             engine.observe()
         if renderer is not None and bool(running[0]):
             frames.append(renderer.rgb_array(engine))
         returns += torch.where(running, out.reward, 0.0)
+        adversary_returns += torch.where(running, out.adversary_reward, 0.0)
         ended = running & (out.terminated | out.truncated)
         totals = engine.episode_totals
         eliminated = torch.where(ended, totals["eliminated"].float(), eliminated)
@@ -85,4 +100,6 @@ def play_episodes(
         lost = torch.where(ended, totals["lost"].float(), lost)
         steps = torch.where(ended, engine.step_count.float(), steps)
         running &= ~ended
-    return EpisodeFigures(steps, returns, eliminated, leaked, lost, engine.num_adversary_units)
+    return EpisodeFigures(
+        steps, returns, eliminated, leaked, lost, engine.num_adversary_units, adversary_returns
+    )

@@ -17,7 +17,7 @@ def test_play_prints_a_summary(capsys):
 def test_play_with_another_strategy_and_override(capsys):
     code = main(["play", "paper_s1", "--adversary", "evasive", "--set", "max_cycles=3"])
     assert code == 0
-    assert "vs evasive" in capsys.readouterr().out
+    assert "vs scripted:evasive" in capsys.readouterr().out
 
 
 def test_bad_override_is_a_clear_error_with_exit_code_2(capsys):

@@ -12,7 +12,7 @@ import torch
 from swarm_marl.control import check_action
 from swarm_marl.core.rng import check_seed
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.envs.options import adversary_strategy, scenario_overrides
+from swarm_marl.envs.options import scenario_overrides
 
 NUMPY_ACTION_DTYPES = (np.float16, np.float32, np.float64)
 """Accepted dtypes of a numpy action (lists become float64 when they hold floats)."""
@@ -27,8 +27,13 @@ def build_engine(
     num_envs: int = 1,
     device: str = "cpu",
     seed: int | None = None,
+    commander: str = "external",
 ) -> SwarmEngagement:
     """The engine behind a view, from the views' shared keyword arguments.
+
+    `adversary` and `commander` are driver specs (`swarm_marl.opponents`): `None` (the
+    scenario's strategy, adversary only), `"scripted:<name>"`, `"policy:<path>"`,
+    `"pool:<folder>"` or `"external"`.
 
     `seed=None` starts from OS entropy, so unseeded episodes differ between runs (as in
     Gymnasium); `reset(seed=...)` makes them reproducible.
@@ -39,7 +44,8 @@ def build_engine(
         device=device,
         seed=seed,
         overrides=scenario_overrides(max_cycles, overrides, config_keys),
-        adversary_strategy=adversary_strategy(adversary),
+        adversary=adversary,
+        commander=commander,
     )
 
 

@@ -46,7 +46,10 @@ class CommanderEnv(gymnasium.Env):
         **config_keys: Any,
     ) -> None:
         if adversary == EXTERNAL:
-            raise ConfigError("adversary: the single-agent view needs a scripted adversary")
+            raise ConfigError(
+                "adversary: the single-agent view needs a driven adversary "
+                "(scripted:<name>, policy:<path> or pool:<folder>)"
+            )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}")
         self.engine = build_engine(scenario, adversary, max_cycles, overrides, config_keys)

@@ -5,28 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from swarm_marl.adversaries import available_strategies
-from swarm_marl.config import ConfigError
-
 EXTERNAL = "external"
-
-
-def adversary_strategy(adversary: str | None) -> str | None:
-    """`None` (the scenario's strategy), `"scripted:<name>"` or `"external"` → engine argument."""
-    if adversary is None or adversary == EXTERNAL:
-        return adversary
-    if isinstance(adversary, str) and adversary.startswith("scripted:"):
-        name = adversary.split(":", 1)[1]
-        if name not in available_strategies():
-            raise ConfigError(
-                f"adversary: unknown strategy {name!r}; available: "
-                f"{', '.join(available_strategies())}"
-            )
-        return name
-    raise ConfigError(
-        f"adversary must be 'external' or 'scripted:<name>' (names: "
-        f"{', '.join(available_strategies())}), got {adversary!r}"
-    )
 
 
 def scenario_overrides(

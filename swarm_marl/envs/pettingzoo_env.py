@@ -98,6 +98,7 @@ import torch
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseWrapper
 
+from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.envs.common import (
     ViewRenderer,
@@ -156,6 +157,7 @@ class SwarmEngagementEnv(ParallelEnv):
         max_cycles: int | None = None,
         render_mode: str | None = None,
         overrides: Mapping[str, Any] | None = None,
+        commander: str = EXTERNAL,
         **config_keys: Any,
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -166,16 +168,21 @@ class SwarmEngagementEnv(ParallelEnv):
         self._init_kwargs = dict(
             scenario=scenario,
             adversary=adversary,
+            commander=commander,
             max_cycles=max_cycles,
             render_mode=render_mode,
             overrides=overrides,
             **config_keys,
         )
-        self.engine = build_engine(scenario, adversary, max_cycles, overrides, config_keys)
+        self.engine = build_engine(
+            scenario, adversary, max_cycles, overrides, config_keys, commander=commander
+        )
         self.render_mode = render_mode
         self.max_cycles = self.engine.config.max_cycles
-        external = adversary == EXTERNAL
-        self.possible_agents = [COMMANDER, ADVERSARY] if external else [COMMANDER]
+        agent_of = {side: agent for agent, side in SIDE_OF.items()}
+        self.possible_agents = [agent_of[side] for side in self.engine.external_sides]
+        if not self.possible_agents:
+            raise ConfigError("commander, adversary: at least one side must be 'external'")
         self.agents: list[str] = []
         low, high = observation_bounds(self.engine.config)
         size = self.engine.action_size
@@ -222,12 +229,11 @@ class SwarmEngagementEnv(ParallelEnv):
                 "step() called before reset() or after the episode ended; call reset() first"
             )
         tensors = self._action_tensors(actions)
-        outcome = self.engine.step(tensors[COMMANDER], tensors.get(ADVERSARY))
+        outcome = self.engine.step(tensors.get(COMMANDER), tensors.get(ADVERSARY))
         terminated = bool(outcome.terminated[0])
         truncated = bool(outcome.truncated[0])
-        rewards = {COMMANDER: float(outcome.reward[0])}
-        if ADVERSARY in self.agents:
-            rewards[ADVERSARY] = float(outcome.adversary_reward[0])
+        reward_of = {COMMANDER: outcome.reward, ADVERSARY: outcome.adversary_reward}
+        rewards = {agent: float(reward_of[agent][0]) for agent in self.agents}
         observations = self._observations(outcome.observations)
         infos = self._infos()
         terminations = {agent: terminated for agent in self.agents}

@@ -41,6 +41,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from swarm_marl.config import ConfigError
 from swarm_marl.engine import SIDES, SwarmEngagement
 from swarm_marl.envs.common import INFO_KEYS as GROUP_INFO_KEYS
 from swarm_marl.envs.common import build_engine, optional_seed
@@ -67,6 +68,7 @@ class SwarmTorchRLEnv(EnvBase):
         max_cycles: int | None = None,
         seed: int | None = None,
         overrides: Mapping[str, Any] | None = None,
+        commander: str = EXTERNAL,
         **config_keys: Any,
     ) -> None:
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
@@ -79,10 +81,13 @@ class SwarmTorchRLEnv(EnvBase):
             num_envs=num_envs,
             device=device,
             seed=optional_seed(seed),
+            commander=commander,
         )
         self._seeded = True  # the engine was just reset from `seed`
-        self.external_adversary = adversary == EXTERNAL
-        self.acting_sides = SIDES if self.external_adversary else ("commander",)
+        self.acting_sides = self.engine.external_sides
+        if not self.acting_sides:
+            raise ConfigError("commander, adversary: at least one side must be 'external'")
+        self.external_adversary = "adversary" in self.acting_sides
         self._make_specs()
         self._done = torch.zeros(num_envs, dtype=torch.bool, device=self.device)  # (B,)
         self._last: TensorDictBase | None = None  # (B,) last output: what done envs repeat
@@ -172,7 +177,7 @@ class SwarmTorchRLEnv(EnvBase):
             # Finished envs' actions are not read (they may be anything, even NaN).
             actions = {side: a.masked_fill(frozen[:, None], 0) for side, a in actions.items()}
             saved = FrozenRows(self.engine, frozen)
-        outcome = self.engine.step(actions["commander"], actions.get("adversary"))
+        outcome = self.engine.step(actions.get("commander"), actions.get("adversary"))
         result = self._output(
             outcome.observations, outcome.terminated[:, None], outcome.truncated[:, None]
         )

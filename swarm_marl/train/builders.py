@@ -44,12 +44,30 @@ def stage_scenario_config(stage: StageConfig) -> ScenarioConfig:
     return load_scenario(name, stage.overrides.get(name, []))
 
 
+def side_specs(side: str, opponent: str | None) -> dict[str, str | None]:
+    """Engine driver specs when `side` learns against `opponent` (None: scripted default)."""
+    if side == "commander":
+        return {"commander": "external", "adversary": opponent}
+    return {"commander": opponent, "adversary": "external"}
+
+
 def make_env(
-    stage: StageConfig, num_envs: int, device: str = "cpu", seed: int = 0
+    stage: StageConfig,
+    num_envs: int,
+    device: str = "cpu",
+    seed: int = 0,
+    side: str = "commander",
+    opponent: str | None = None,
 ) -> ScenarioMixtureEnv:
-    """The batched environment of a curriculum stage (a weighted scenario mixture)."""
+    """The batched environment of a curriculum stage (a weighted scenario mixture), in
+    which `side` acts and `opponent` drives the other side."""
     return ScenarioMixtureEnv(
-        stage.scenarios, num_envs, device=device, overrides=stage.overrides, seed=seed
+        stage.scenarios,
+        num_envs,
+        device=device,
+        overrides=stage.overrides,
+        seed=seed,
+        **side_specs(side, opponent),
     )
 
 

@@ -11,29 +11,45 @@ from torchrl.envs.utils import ExplorationType, set_exploration_type
 from swarm_marl.config.schema import safe_name
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
+from swarm_marl.train.builders import side_specs
 from swarm_marl.train.config import StageConfig
-from swarm_marl.train.policy import PolicyCommander
+from swarm_marl.train.policy import PolicyAgent
 
 EVAL_SEED = 12_345  # every evaluation plays the same episodes, so curves are comparable
 
 
 def evaluate(
-    commander: PolicyCommander,
+    agent: PolicyAgent,
     stage: StageConfig,
     episodes: int,
     seed: int = EVAL_SEED,
     frames_out: dict[str, list] | None = None,
+    opponent: str | None = None,
 ) -> dict[str, float]:
-    """Deterministic episodes on every scenario of `stage`; per-scenario and mean figures."""
+    """Deterministic episodes on every scenario of `stage`; per-scenario and mean figures.
+
+    `agent` plays its side against `opponent` (a driver spec; None: each scenario's
+    scripted attackers). `return` is the agent's own return; `commander_return` is
+    always the commander's.
+    """
     metrics: dict[str, float] = {}
     per_scenario = []
+    side = agent.side
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         for name in stage.scenarios:
             engine = SwarmEngagement(
-                name, num_envs=episodes, seed=seed, overrides=stage.overrides.get(name, [])
+                name,
+                num_envs=episodes,
+                seed=seed,
+                overrides=stage.overrides.get(name, []),
+                **side_specs(side, opponent),
             )
             frames = [] if frames_out is not None else None
-            summary = play_episodes(engine, commander, frames=frames).summary()
+            figures = play_episodes(engine, frames=frames, **{side: agent})
+            summary = figures.summary()
+            summary["commander_return"] = summary["return"]
+            if side == "adversary":
+                summary["return"] = figures.adversary_returns.mean().item()
             if frames_out is not None:
                 frames_out[name] = frames
             per_scenario.append(summary)

@@ -50,7 +50,7 @@ from swarm_marl.train.metrics import (
     plot_reward_curve,
     read_metrics,
 )
-from swarm_marl.train.policy import PolicyCommander
+from swarm_marl.train.policy import PolicyAgent
 from swarm_marl.train.run_folder import RunFolder
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
 
@@ -79,23 +79,23 @@ class Learner:
 
     @classmethod
     def build(cls, config: RunConfig, env) -> Learner:
-        agent = config.agent
+        agent, side = config.agent, config.side
         scenario = builders.stage_scenario_config(config.curriculum.stages[0])
-        actor = builders.make_actor(agent, scenario)
-        critic = builders.make_critic(agent, scenario)
-        loss, target_updater = builders.make_loss(agent, actor, critic, env)
+        actor = builders.make_actor(agent, scenario, side)
+        critic = builders.make_critic(agent, scenario, side)
+        loss, target_updater = builders.make_loss(agent, actor, critic, env, side)
         return cls(
             actor=actor,
             loss=loss,
             target_updater=target_updater,
-            exploration=builders.make_exploration(agent, env),
+            exploration=builders.make_exploration(agent, env, side),
             optimizers=dict(builders.make_optimizer(agent, loss)),
             replay=builders.make_replay_buffer(agent, config.device),
         )
 
     def state_dict(self) -> dict[str, Any]:
         return {
-            "actor": self.actor.state_dict(),
+            "actor": self.actor.module.state_dict(),
             "loss": self.loss.state_dict(),
             "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
             "exploration": self.exploration.state_dict(),
@@ -150,6 +150,10 @@ def _check_resumable(config: RunConfig, payload: dict[str, Any]) -> None:
         saved = RunConfig.model_validate(payload["config"])
     except ValueError as exc:
         raise CheckpointError(f"checkpoint holds an invalid run config ({exc})") from None
+    if saved.side != config.side:
+        raise CheckpointError(
+            f"checkpoint trained the {saved.side}; it cannot resume as the {config.side}"
+        )
     if saved.agent != config.agent:
         raise CheckpointError(
             "checkpoint was trained with another agent config; "
@@ -163,11 +167,11 @@ def _check_resumable(config: RunConfig, payload: dict[str, Any]) -> None:
         )
 
 
-def _worker_env(*args):
+def _worker_env(*args, **kwargs):
     """Env factory for collector worker processes: Ctrl-C is handled by the parent."""
     if multiprocessing.parent_process() is not None:
         ignore_interrupts_in_worker()
-    return builders.make_env(*args)
+    return builders.make_env(*args, **kwargs)
 
 
 class TrainingRun:
@@ -196,8 +200,9 @@ class TrainingRun:
         )
         if self.frames == 0:
             self.metrics.log(0, {"curriculum/stage": 0})
-        self.returns = EpisodeReturns()
-        self.commander = PolicyCommander(self.learner.actor)
+        self.reward_key = builders.side_keys(config.side)["reward"]
+        self.returns = EpisodeReturns(self.reward_key)
+        self.agent_policy = PolicyAgent(self.learner.actor, config.side)
         self.policy = TensorDictSequential(self.learner.actor, self.learner.exploration)
         every = config.curriculum.eval_every_frames
         self.next_eval = (self.frames // every + 1) * every
@@ -210,6 +215,8 @@ class TrainingRun:
             self.agent.collector.num_envs,
             self.config.device,
             self.config.seed + self.frames,
+            side=self.config.side,
+            opponent=self.config.opponent,
         )
 
     def _restore(self) -> None:
@@ -253,7 +260,7 @@ class TrainingRun:
             {
                 "config": self.config.model_dump(),
                 "scenario": stage0,  # what the actor's layout comes from
-                "side": "commander",
+                "side": self.config.side,
                 **self.learner.state_dict(),
                 "curriculum": self.curriculum.state.to_dict(),
                 "frames": self.frames,
@@ -269,10 +276,10 @@ class TrainingRun:
                 stale.unlink(missing_ok=True)
         save_policy(
             self.run_dir / "policy.pt",
-            self.learner.actor.state_dict(),
+            self.learner.actor.module.state_dict(),
             agent=self.config.agent.model_dump(),
             scenario=stage0,
-            side="commander",
+            side=self.config.side,
             metadata={"frames": self.frames, "stage": self.curriculum.state.stage},
         )
 
@@ -282,7 +289,11 @@ class TrainingRun:
         scheduled_gif = cfg.gif_every_evals and self.evaluations % cfg.gif_every_evals == 0
         gifs: dict[str, list] | None = {} if final or scheduled_gif else None
         self.last_eval = evaluate(
-            self.commander, self.curriculum.stage, cfg.eval_episodes, frames_out=gifs
+            self.agent_policy,
+            self.curriculum.stage,
+            cfg.eval_episodes,
+            frames_out=gifs,
+            opponent=self.config.opponent,
         )
         self.last_eval_frames = self.frames
         self.metrics.log(self.frames, self.last_eval)
@@ -294,7 +305,7 @@ class TrainingRun:
         agent, cfg = self.agent, self.config.curriculum
         self.frames += batch.numel()
         stored = batch.reshape(-1).clone()
-        stored["next", "commander", "reward"] *= agent.loss.reward_scale
+        stored["next", *self.reward_key] *= agent.loss.reward_scale
         self.learner.replay.extend(stored)
         self.learner.exploration.step(batch.numel())
         tick = time.perf_counter()
@@ -306,7 +317,7 @@ class TrainingRun:
         self.metrics.log(
             self.frames,
             {
-                **batch_metrics(batch),
+                **batch_metrics(batch, self.reward_key),
                 **self.returns.update(batch),
                 **losses,
                 "train/sigma": float(self.learner.exploration.sigma),
@@ -344,6 +355,8 @@ class TrainingRun:
                 agent.collector.num_envs,
                 self.config.device,
                 self.config.seed + self.frames,
+                side=self.config.side,
+                opponent=self.config.opponent,
             ),
             total_frames=self.config.total_frames - self.frames,
             init_random_frames=max(0, agent.collector.init_random_frames - self.frames),
@@ -370,7 +383,7 @@ class TrainingRun:
             collector.shutdown()
         if stage_changed:
             self.env = self._make_env()
-            self.returns = EpisodeReturns()
+            self.returns = EpisodeReturns(self.reward_key)
 
     def _progress(self) -> tuple[Progress, Any]:
         progress = Progress(

@@ -134,10 +134,11 @@ def read_metrics(path: Path) -> dict[str, list[tuple[int, float]]]:
     return series
 
 
-def batch_metrics(batch) -> dict[str, float]:
-    """Mean reward per frame and figures of the episodes that ended in the batch."""
+def batch_metrics(batch, reward_key=("commander", "reward")) -> dict[str, float]:
+    """Mean reward per frame (of the learning side) and figures of the episodes that
+    ended in the batch."""
     done = batch["next", "done"].squeeze(-1)
-    out = {"train/reward": float(batch["next", "commander", "reward"].mean())}
+    out = {"train/reward": float(batch["next", *reward_key].mean())}
     if bool(done.any()):
         info = batch["next", "info"]
         out["train/episodes"] = float(done.sum())
@@ -149,12 +150,13 @@ def batch_metrics(batch) -> dict[str, float]:
 class EpisodeReturns:
     """Running return of every collector environment across batches of (B, T) frames."""
 
-    def __init__(self) -> None:
+    def __init__(self, reward_key=("commander", "reward")) -> None:
+        self.reward_key = tuple(reward_key)
         self.running: torch.Tensor | None = None
 
     def update(self, batch) -> dict[str, float]:
         batch = batch.reshape(-1, batch.shape[-1])  # (envs [x collectors], time)
-        reward = batch["next", "commander", "reward"].reshape(batch.shape)
+        reward = batch["next", *self.reward_key].reshape(batch.shape)
         done = batch["next", "done"].reshape(batch.shape)
         if self.running is None or self.running.shape[0] != reward.shape[0]:
             self.running = torch.zeros(reward.shape[0])

@@ -45,7 +45,10 @@ class ScenarioMixtureEnv(EnvBase):
         device: torch.device | str = "cpu",
         overrides: Mapping[str, Sequence[str]] | None = None,
         seed: int = 0,
+        commander: str = "external",
+        adversary: str | None = None,
     ) -> None:
+        """`commander` / `adversary`: driver specs of the two sides (`swarm_marl.opponents`)."""
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         names = list(scenarios)
         self.counts = split_batch([scenarios[n] for n in names], num_envs)
@@ -57,6 +60,8 @@ class ScenarioMixtureEnv(EnvBase):
                 device=device,
                 seed=seed + 7919 * index,
                 overrides=_as_mapping(overrides.get(name, ())),
+                commander=commander,
+                adversary=adversary,
             )
             for index, (name, count) in enumerate(zip(names, self.counts, strict=True))
         ]

@@ -1,4 +1,4 @@
-"""A trained actor as a commander: `PolicyCommander(actor)(engine) -> (B, 21)`."""
+"""A trained actor as an agent of either side: `PolicyAgent(actor, side)(engine) -> (B, 21)`."""
 
 from __future__ import annotations
 
@@ -10,24 +10,30 @@ from tensordict.nn import TensorDictModule
 
 from swarm_marl.config import ScenarioConfig
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.train.builders import ACTION, OBSERVATION, make_actor
+from swarm_marl.train.builders import make_actor, side_keys
 from swarm_marl.train.checkpoint import CheckpointError, load_policy_file
 from swarm_marl.train.config import AgentConfig
 
 
-class PolicyCommander:
-    """Deterministic actor on the engine's latest commander observation."""
+class PolicyAgent:
+    """Deterministic actor on the engine's latest observation of its side."""
 
-    def __init__(self, actor: TensorDictModule) -> None:
-        self.actor = actor
+    def __init__(self, actor: TensorDictModule, side: str = "commander") -> None:
+        self.actor, self.side = actor, side
+        self.keys = side_keys(side)
 
     @torch.no_grad()
     def __call__(self, engine: SwarmEngagement) -> torch.Tensor:
-        observation = engine.last_observations.get("commander")
+        observation = engine.last_observations.get(self.side)
         if observation is None:
-            observation = engine.observe()["commander"]
-        td = TensorDict({OBSERVATION: observation[:, None]}, batch_size=[engine.num_envs])
-        return self.actor(td).get(ACTION)[:, 0]
+            observation = engine.observe()[self.side]
+        td = TensorDict(
+            {self.keys["observation"]: observation[:, None]}, batch_size=[engine.num_envs]
+        )
+        return self.actor(td).get(self.keys["action"])[:, 0]
+
+
+PolicyCommander = PolicyAgent  # the commander's case (side="commander")
 
 
 def actor_from_policy_file(payload: dict) -> TensorDictModule:
@@ -35,8 +41,8 @@ def actor_from_policy_file(payload: dict) -> TensorDictModule:
     try:
         agent = AgentConfig.model_validate(payload["agent"])
         scenario = ScenarioConfig.model_validate(payload["scenario"])
-        actor = make_actor(agent, scenario)
-        actor.load_state_dict(payload["actor"])
+        actor = make_actor(agent, scenario, payload["side"])
+        actor.module.load_state_dict(payload["actor"])
     except (KeyError, RuntimeError, ValueError) as exc:
         raise CheckpointError(
             f"policy does not match this version's actor ({str(exc).splitlines()[0]})"
@@ -46,13 +52,13 @@ def actor_from_policy_file(payload: dict) -> TensorDictModule:
     return actor
 
 
-def load_policy(path: str | Path) -> tuple[PolicyCommander, dict]:
-    """A policy file (or a run folder's `policy.pt`) as a commander, with its payload."""
+def load_policy(path: str | Path, side: str = "commander") -> tuple[PolicyAgent, dict]:
+    """A policy file (or a run folder's `policy.pt`) as an agent of `side`, with its payload."""
     payload = load_policy_file(path)
-    if payload["side"] != "commander":
-        raise CheckpointError(f"{path}: a {payload['side']} policy, not a commander")
+    if payload["side"] != side:
+        raise CheckpointError(f"{path}: a {payload['side']} policy, not a {side} one")
     try:
         actor = actor_from_policy_file(payload)
     except CheckpointError as exc:
         raise CheckpointError(f"{path}: {exc}") from None
-    return PolicyCommander(actor), payload
+    return PolicyAgent(actor, side), payload

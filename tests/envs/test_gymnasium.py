@@ -60,5 +60,5 @@ def test_bad_input():
     with pytest.raises(TypeError, match="commander: action dtype must be floating point"):
         env.step(np.zeros(21, np.int64))
     env.step(np.zeros(21, np.float32))
-    with pytest.raises(ConfigError, match="needs a scripted adversary"):
+    with pytest.raises(ConfigError, match="needs a driven adversary"):
         gymnasium.make(ENV_ID, adversary="external")

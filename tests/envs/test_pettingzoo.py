@@ -182,7 +182,7 @@ def test_kwargs_are_checked():
         swarm_engagement_v0.parallel_env(render_mode="ansi")
     with pytest.raises(ConfigError, match="unknown strategy 'kamikaze'"):
         swarm_engagement_v0.parallel_env(adversary="scripted:kamikaze")
-    with pytest.raises(ConfigError, match="adversary must be 'external' or 'scripted:<name>'"):
+    with pytest.raises(ConfigError, match="is not a driver spec"):
         swarm_engagement_v0.parallel_env(adversary="learned")
     with pytest.raises(ConfigError, match="unknown scenario"):
         swarm_engagement_v0.parallel_env(scenario="paper_s9")
