@@ -395,6 +395,72 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _selfplay(args: argparse.Namespace) -> int:
+    from swarm_marl.selfplay.config import load_saved_selfplay_config, load_selfplay_config
+    from swarm_marl.selfplay.loop import run_selfplay
+    from swarm_marl.train.run_folder import default_run_dir
+
+    if args.resume:
+        if args.config is not None or args.run_dir is not None:
+            raise ConfigError("selfplay --resume DIR takes no CONFIG or --run-dir (DIR has both)")
+        run_dir = Path(args.resume)
+        config = load_saved_selfplay_config(run_dir, args.set)
+    else:
+        if args.config is None:
+            raise ConfigError("selfplay: give a CONFIG (e.g. selfplay_smoke) or --resume DIR")
+        config = load_selfplay_config(args.config, args.set)
+        run_dir = (
+            Path(args.run_dir)
+            if args.run_dir
+            else default_run_dir(config.name, "selfplay", config.seed)
+        )
+    console.print(
+        f"self-play run folder: {escape(str(run_dir))}  ({config.generations} generations, "
+        f"schedule {config.schedule}, meta-solver {config.meta_solver}, "
+        f"{config.br_budget_frames:,} frames per best response)"
+    )
+    start = time.perf_counter()
+    code = run_selfplay(config, run_dir, resume=bool(args.resume), console=console)
+    console.print(f"wall time {(time.perf_counter() - start) / 60:.1f} min")
+    return code
+
+
+def _tournament(args: argparse.Namespace) -> int:
+    from swarm_marl.selfplay.tournament import gather_entrants, run_tournament
+
+    if args.scripted is None:
+        scripted: list[str] = []
+    elif args.scripted == "all":
+        scripted = list(available_strategies())
+    else:
+        scripted = [name.strip() for name in args.scripted.split(",") if name.strip()]
+    entrants = gather_entrants(args.policies, scripted)
+    out = Path(args.out)
+
+    def report(entry) -> None:
+        console.print(
+            f"{escape(entry.commander)} vs {escape(entry.adversary)}: return "
+            f"{entry.mean_return:.3g} (eliminated {entry.elimination_rate:.0%}, "
+            f"leaked {entry.leak_rate:.0%})"
+        )
+
+    start = time.perf_counter()
+    table = run_tournament(
+        entrants,
+        out,
+        scenario=args.scenario,
+        overrides=args.set,
+        episodes=args.episodes,
+        seed=args.seed,
+        on_entry=report,
+    )
+    console.print(
+        f"{len(table)} pairings in {time.perf_counter() - start:.1f} s; "
+        f"{escape(str(out / 'payoff.csv'))}, {escape(str(out / 'payoff.png'))}"
+    )
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="swarm-marl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -497,6 +563,43 @@ def build_parser() -> argparse.ArgumentParser:
 
     listing = sub.add_parser("list", help="list shipped scenarios, strategies, commanders")
     listing.set_defaults(func=_list)
+
+    selfplay = sub.add_parser("selfplay", help="PSRO self-play: commander and attacker pools")
+    selfplay.add_argument(
+        "config", nargs="?", default=None, help="self-play config name or YAML path"
+    )
+    selfplay.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="self-play config override, e.g. generations=3",
+    )
+    selfplay.add_argument("--run-dir", default=None, help="run folder (default: runs/...)")
+    selfplay.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
+    selfplay.set_defaults(func=_selfplay)
+
+    tournament = sub.add_parser(
+        "tournament", help="round-robin payoff table between commanders and attackers"
+    )
+    tournament.add_argument(
+        "policies",
+        nargs="*",
+        metavar="RUN_OR_POLICY",
+        help="policy files, training run folders or self-play run folders",
+    )
+    tournament.add_argument(
+        "--scripted",
+        default=None,
+        metavar="all|NAME,...",
+        help="scripted attackers to include (all, or a comma-separated list)",
+    )
+    tournament.add_argument("--episodes", type=positive_int, default=32)
+    tournament.add_argument("--seed", type=seed_int, default=12_345)
+    tournament.add_argument("--scenario", default="paper_s1")
+    tournament.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    tournament.add_argument("--out", default="tournament", help="output folder")
+    tournament.set_defaults(func=_tournament)
     return parser
 
 
@@ -520,24 +623,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ConfigError as exc:
-        _report("configuration error", exc)
-        return 2
-    except CheckpointError as exc:
-        _report("checkpoint error", exc)
-        return 2
-    except RunFolderError as exc:
-        _report("run folder error", exc)
-        return 2
-    except FileWriteError as exc:
-        _report("write error", exc)
-        return 1
-    except OSError as exc:
-        _report("file error", exc)
-        return 1
     except KeyboardInterrupt:
         console.print("interrupted")
         return 130
+    except Exception as exc:
+        for kind, label, code in REPORTED_ERRORS:
+            if isinstance(exc, kind):
+                _report(label, exc)
+                return code
+        raise
+
+
+REPORTED_ERRORS = (  # (exception, label, exit code), first match wins
+    (ConfigError, "configuration error", 2),
+    (CheckpointError, "checkpoint error", 2),
+    (RunFolderError, "run folder error", 2),
+    (FileWriteError, "write error", 1),
+    (OSError, "file error", 1),
+)
 
 
 if __name__ == "__main__":
