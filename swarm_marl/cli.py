@@ -220,13 +220,17 @@ def _train(args: argparse.Namespace) -> int:
         return result.exit_code or 130
     rows = {}
     stage = config.curriculum.stages[result.stage]
+    learner = "TD3" if config.side == "commander" else "TD3 attacker"
+    evaluations = {learner: result.last_eval, **result.baselines}
     for name in stage.scenarios:
-        rows[name] = {
-            key.split("/")[-1]: value
-            for key, value in result.last_eval.items()
-            if key.startswith(f"eval/{name}/")
-        }
-    console.print(_figures_table(f"final evaluation (stage {stage.name})", rows))
+        for who, figures in evaluations.items():
+            rows[f"{name}: {who}"] = {
+                key.split("/")[-1]: value
+                for key, value in figures.items()
+                if key.startswith(f"eval/{name}/")
+            }
+    title = f"final evaluation (stage {stage.name}, {config.curriculum.eval_episodes} episodes)"
+    console.print(_figures_table(title, rows))
     console.print(
         f"{result.frames:,} frames, {result.updates:,} updates in {elapsed / 60:.1f} "
         f"min; reward curve: {run_dir / 'reward_curve.png'}"

@@ -1,0 +1,181 @@
+"""Self-play configuration (`curricula/selfplay*.yaml`): one validated `SelfPlayConfig`.
+
+Every field has a one-line meaning; unknown keys, wrong types and out-of-range values
+are errors naming the key (`--set key=value` overrides address the same fields).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, field_validator, model_validator
+
+from swarm_marl.config.loading import (
+    ConfigError,
+    apply_overrides,
+    not_found_message,
+    read_yaml,
+    validate_config,
+)
+from swarm_marl.config.schema import Name, Probability, Section, safe_name
+from swarm_marl.paths import resolve_config_path
+
+PositiveInt = Annotated[int, Field(ge=1)]
+
+ALL_STRATEGIES = "all"
+
+
+class SelfPlayConfig(Section):
+    """A PSRO-style self-play experiment (see `swarm_marl.selfplay.loop`)."""
+
+    name: Name = "selfplay"
+    description: str = ""
+    kind: Literal["selfplay"] = "selfplay"
+    """Marks the file as a self-play config (not a training curriculum)."""
+
+    # ---- best responses
+    curriculum: str = "s1_only"
+    """Training curriculum (name or path) every best response runs through."""
+    agent: str = "td3_small"
+    """Agent preset (name or path) of every best response."""
+    training_overrides: list[str] = Field(default_factory=list)
+    """Run-config `key=value` overrides for every best response (`agent.collector.num_envs=8`)."""
+    br_budget_frames: PositiveInt = 20_000
+    """Frames each best response trains for."""
+    br_init: Literal["scratch", "latest"] = "scratch"
+    """`latest`: continue the role's previous best response (its checkpoint and replay)."""
+    initial_commander: str = "train"
+    """Generation 0 commander: `train` (against the scripted anchors) or a policy file or run
+    folder to load."""
+
+    # ---- the meta-game
+    generations: PositiveInt = 4
+    """Generations, generation 0 (the initial commander) included."""
+    schedule: Literal["alternate", "both"] = "alternate"
+    """Roles trained per generation >= 1: `both`, or `alternate` (adversary on odd, commander on
+    even generations)."""
+    meta_solver: Literal["nash", "uniform", "latest", "pfsp"] = "nash"
+    """Opponent sampler over the pools (see `swarm_marl.selfplay.solvers.solve`)."""
+    pfsp_weighting: Literal["squared", "variance"] = "squared"
+    win_scale: Annotated[float, Field(gt=0)] = 5.0
+    """Commander-return gap that makes odds e:1 (win probabilities for PFSP and ratings)."""
+    win_reference: float = 0.0
+    """Commander return counted as an even match."""
+    anchors: list[str] | Literal["all"] = ALL_STRATEGIES
+    """Scripted adversary strategies kept as fixed anchors (`all`: every registered one)."""
+    anchor_weight: Probability = 0.2
+    """Share of a commander best response's opponents drawn from the scripted anchors."""
+
+    # ---- evaluation
+    scenario: str = "paper_s1"
+    """Scenario (name or path) of the payoff evaluations."""
+    scenario_overrides: list[str] = Field(default_factory=list)
+    """Scenario overrides for payoff evaluations and every scenario of the training stages."""
+    payoff_episodes: PositiveInt = 32
+    """Episodes per payoff entry (one batched engine: environments 0..N-1 of `eval_seed`)."""
+    eval_seed: Annotated[int, Field(ge=0)] = 12_345
+    seed: Annotated[int, Field(ge=0)] = 0
+    """Base seed of the best responses (each job derives its own)."""
+    exploitability_frames: Annotated[int, Field(ge=0)] = 0
+    """Frames of the fresh best responses that estimate exploitability at the end (0: skip)."""
+
+    @field_validator("anchors")
+    @classmethod
+    def _known_strategies(cls, value: list[str] | str) -> list[str] | str:
+        from swarm_marl.adversaries import available_strategies
+
+        if value == ALL_STRATEGIES:
+            return value
+        known = available_strategies()
+        unknown = [name for name in value if name not in known]
+        if unknown:
+            raise ValueError(f"unknown strategies {unknown}; available: {', '.join(known)}")
+        if len(set(value)) != len(value):
+            raise ValueError(f"anchors repeat a strategy: {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _initial_commander_exists(self) -> SelfPlayConfig:
+        if self.initial_commander != "train" and not Path(self.initial_commander).exists():
+            raise ValueError(
+                f"initial_commander: {self.initial_commander!r} is neither 'train' nor an "
+                "existing policy file / run folder"
+            )
+        return self
+
+    @property
+    def anchor_strategies(self) -> list[str]:
+        from swarm_marl.adversaries import available_strategies
+
+        return list(available_strategies()) if self.anchors == ALL_STRATEGIES else self.anchors
+
+    def roles(self, generation: int) -> list[str]:
+        """Roles that train a best response in `generation` (generation 0: the commander)."""
+        if generation == 0:
+            return ["commander"] if self.initial_commander == "train" else []
+        if self.schedule == "both":
+            return ["commander", "adversary"]
+        return ["adversary"] if generation % 2 == 1 else ["commander"]
+
+
+def load_selfplay_config(
+    name_or_path: str | Path, overrides: list[str] | tuple = ()
+) -> SelfPlayConfig:
+    """Read a self-play config (bare name: `curricula/<name>.yaml`) and apply overrides."""
+    path = resolve_config_path("curricula", name_or_path)
+    if path is None:
+        raise ConfigError(not_found_message("self-play config", "curricula", name_or_path))
+    data: dict[str, Any] = read_yaml(path)
+    if data.get("kind") != "selfplay":
+        raise ConfigError(
+            f"{path}: not a self-play config (it needs `kind: selfplay`; training curricula "
+            "go to `swarm-marl train`)"
+        )
+    data.setdefault("name", safe_name(path.stem))
+    data = apply_overrides(data, list(overrides), SelfPlayConfig)
+    config = validate_config(SelfPlayConfig, data, str(path))
+    _check_references(config)
+    return config
+
+
+def load_saved_selfplay_config(
+    run_dir: str | Path, overrides: list[str] | tuple = ()
+) -> SelfPlayConfig:
+    """A self-play run folder's `config.yaml`; only `generations` may change on resume."""
+    path = Path(run_dir) / "config.yaml"
+    if not path.is_file():
+        raise ConfigError(f"{run_dir}: no config.yaml there (not a self-play run folder)")
+    for text in overrides:
+        key = text.partition("=")[0].strip()
+        if key not in RESUME_OVERRIDABLE:
+            raise ConfigError(
+                f"override {text!r}: a resumed self-play run keeps its config; only "
+                f"{', '.join(RESUME_OVERRIDABLE)} may change"
+            )
+    data = apply_overrides(read_yaml(path), list(overrides), SelfPlayConfig)
+    return validate_config(SelfPlayConfig, data, str(path))
+
+
+RESUME_OVERRIDABLE = ("generations", "exploitability_frames")
+
+
+def _check_references(config: SelfPlayConfig) -> None:
+    """The named curriculum, agent and scenario must exist (clear error before any work)."""
+    from swarm_marl.config.loading import load_scenario
+
+    for folder, value, kind in (
+        ("curricula", config.curriculum, "curriculum"),
+        ("agents", config.agent, "agent"),
+    ):
+        if resolve_config_path(folder, value) is None:
+            raise ConfigError(f"{kind}: " + not_found_message(kind, folder, value))
+    load_scenario(config.scenario, config.scenario_overrides)
+
+
+__all__ = [
+    "RESUME_OVERRIDABLE",
+    "SelfPlayConfig",
+    "load_saved_selfplay_config",
+    "load_selfplay_config",
+]

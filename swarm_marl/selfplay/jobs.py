@@ -1,0 +1,208 @@
+"""Self-play jobs: independent units of work (paths, seeds and config in; files out).
+
+Two kinds:
+
+* `best_response`: train one role for a frame budget against a pool folder whose
+  `mixture.json` the job writes first; output: the run folder (`policy.pt`, checkpoint,
+  metrics). A run folder that already holds a checkpoint is resumed
+  (`train(resume=True)`), so an interrupted job continues where it stopped.
+* `payoff`: play `episodes` episodes of one commander against one adversary in one
+  batched engine (environments 0..N-1 of `seed`, frozen policies acting
+  deterministically) and write the `PayoffEntry` as JSON.
+
+A job is a frozen, JSON-serialisable dataclass; `run_job` is the local executor. A
+distributed engine (e.g. Ray tasks) can run the same `Job`s elsewhere and hand back
+the same files; the self-play loop does not change.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from rich.console import Console
+
+from swarm_marl.files import atomic_write_text
+from swarm_marl.opponents import MIXTURE_FILE
+
+JobKind = Literal["best_response", "payoff"]
+
+
+class JobInterrupted(Exception):  # noqa: N818  (a stop request, not a failure)
+    """A job stopped by SIGINT/SIGTERM after saving what it had; resume to continue."""
+
+    def __init__(self, job: Job, exit_code: int) -> None:
+        super().__init__(f"job {job.name} interrupted")
+        self.job = job
+        self.exit_code = exit_code
+
+
+@dataclass(frozen=True)
+class Job:
+    """One unit of self-play work; `inputs` and `output` are plain JSON data."""
+
+    kind: JobKind
+    name: str
+    """Unique within a run (`g001/br-commander`, `payoff/commander/g001|scripted:direct`)."""
+    inputs: dict[str, Any] = field(default_factory=dict)
+    output: str = ""
+    """The file (payoff) or folder (best response) the job writes."""
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> Job:
+        return cls(**data)
+
+
+def best_response_job(
+    name: str,
+    *,
+    run_config: dict[str, Any],
+    run_dir: str | Path,
+    pool_folder: str | Path,
+    mixture: dict[str, float],
+    init_from: str | None = None,
+) -> Job:
+    """Train `run_config` (a `RunConfig` dump whose opponent is `pool:<pool_folder>`)."""
+    return Job(
+        "best_response",
+        name,
+        {
+            "run_config": run_config,
+            "pool_folder": str(pool_folder),
+            "mixture": dict(mixture),
+            "init_from": init_from,
+        },
+        str(run_dir),
+    )
+
+
+def payoff_job(
+    name: str,
+    *,
+    commander: str,
+    adversary: str,
+    commander_spec: str,
+    adversary_spec: str,
+    scenario: str,
+    overrides: list[str],
+    episodes: int,
+    seed: int,
+    output: str | Path,
+) -> Job:
+    """Evaluate `commander_spec` against `adversary_spec`; names label the payoff entry."""
+    return Job(
+        "payoff",
+        name,
+        {
+            "commander": commander,
+            "adversary": adversary,
+            "commander_spec": commander_spec,
+            "adversary_spec": adversary_spec,
+            "scenario": scenario,
+            "overrides": list(overrides),
+            "episodes": int(episodes),
+            "seed": int(seed),
+        },
+        str(output),
+    )
+
+
+def run_job(job: Job, console: Console | None = None) -> Path:
+    """Run `job` here and return its output path (the local executor)."""
+    if job.kind == "best_response":
+        return _run_best_response(job, console or Console(quiet=True))
+    if job.kind == "payoff":
+        return _run_payoff(job)
+    raise ValueError(f"unknown job kind {job.kind!r}; allowed: best_response, payoff")
+
+
+def write_mixture(pool_folder: str | Path, mixture: dict[str, float]) -> Path:
+    """`<pool_folder>/mixture.json` = {"members": mixture} (the pool driver's weights)."""
+    folder = Path(pool_folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    text = json.dumps({"members": mixture}, indent=2, sort_keys=True) + "\n"
+    return atomic_write_text(folder / MIXTURE_FILE, text)
+
+
+def _run_best_response(job: Job, console: Console) -> Path:
+    from swarm_marl.config.loading import validate_config
+    from swarm_marl.train import train
+    from swarm_marl.train.checkpoint import load_checkpoint
+    from swarm_marl.train.config import RunConfig
+
+    inputs = job.inputs
+    run_dir = Path(job.output)
+    write_mixture(inputs["pool_folder"], inputs["mixture"])
+    config = validate_config(RunConfig, inputs["run_config"], job.name)
+    resume = (run_dir / "checkpoint.pt").is_file()
+    if not resume and inputs.get("init_from"):
+        # Warm start (br_init: latest): continue the parent's training state here, with
+        # the budget counted on top of the parent's frames.
+        parent = Path(inputs["init_from"])
+        run_dir.mkdir(parents=True, exist_ok=True)
+        payload = load_checkpoint(parent / "checkpoint.pt")
+        replay = payload.get("replay_file")
+        if replay and (parent / replay).is_file():
+            shutil.copyfile(parent / replay, run_dir / replay)
+        shutil.copyfile(parent / "checkpoint.pt", run_dir / "checkpoint.pt")
+        resume = True
+    result = train(config, run_dir, resume=resume, overwrite=not resume, console=console)
+    if result.interrupted:
+        raise JobInterrupted(job, result.exit_code or 130)
+    return run_dir
+
+
+def _run_payoff(job: Job) -> Path:
+    from swarm_marl.engine import SwarmEngagement
+    from swarm_marl.evaluation import play_episodes
+    from swarm_marl.selfplay.payoff import PayoffEntry
+
+    inputs = job.inputs
+    engine = SwarmEngagement(
+        inputs["scenario"],
+        num_envs=inputs["episodes"],
+        seed=inputs["seed"],
+        overrides=inputs["overrides"],
+        commander=inputs["commander_spec"],
+        adversary=inputs["adversary_spec"],
+    )
+    figures = play_episodes(engine)
+    attackers = figures.num_attackers
+    entry = PayoffEntry.from_episodes(
+        inputs["commander"],
+        inputs["adversary"],
+        figures.returns.double().numpy(),
+        (figures.eliminated / attackers).double().numpy(),
+        (figures.leaked / attackers).double().numpy(),
+    )
+    return write_entry(job.output, entry)
+
+
+def write_entry(path: str | Path, entry) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write_text(path, json.dumps(asdict(entry), indent=2) + "\n")
+
+
+def read_entry(path: str | Path):
+    from swarm_marl.selfplay.payoff import PayoffEntry
+
+    return PayoffEntry(**json.loads(Path(path).read_text()))
+
+
+__all__ = [
+    "Job",
+    "JobInterrupted",
+    "best_response_job",
+    "payoff_job",
+    "read_entry",
+    "run_job",
+    "write_entry",
+    "write_mixture",
+]
