@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import torch
@@ -19,7 +20,7 @@ EVAL_SEED = 12_345  # every evaluation plays the same episodes, so curves are co
 
 
 def evaluate(
-    agent: PolicyAgent,
+    agent: PolicyAgent | Callable,
     stage: StageConfig,
     episodes: int,
     seed: int = EVAL_SEED,
@@ -34,7 +35,7 @@ def evaluate(
     """
     metrics: dict[str, float] = {}
     per_scenario = []
-    side = agent.side
+    side = getattr(agent, "side", "commander")
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         for name in stage.scenarios:
             engine = SwarmEngagement(
@@ -58,6 +59,18 @@ def evaluate(
         values = [s[key] for s in per_scenario if not math.isnan(s[key])]
         metrics[f"eval/{key}"] = sum(values) / len(values) if values else math.nan
     return metrics
+
+
+def evaluate_baselines(
+    stage: StageConfig, episodes: int, seed: int = EVAL_SEED, opponent: str | None = None
+) -> dict[str, dict[str, float]]:
+    """The heuristic and random commanders on the same episodes as `evaluate`."""
+    from swarm_marl.baselines import COMMANDERS
+
+    return {
+        name: evaluate(make(seed=seed), stage, episodes, seed, opponent=opponent)
+        for name, make in COMMANDERS.items()
+    }
 
 
 def write_gifs(run_dir: Path, gifs: dict[str, list] | None, frames: int) -> None:

@@ -40,7 +40,7 @@ from swarm_marl.train.checkpoint import (
 )
 from swarm_marl.train.config import RunConfig
 from swarm_marl.train.curriculum import Curriculum, CurriculumState
-from swarm_marl.train.evaluation import evaluate, write_gifs
+from swarm_marl.train.evaluation import evaluate, evaluate_baselines, write_gifs
 from swarm_marl.train.metrics import (
     EpisodeReturns,
     MetricsLog,
@@ -64,6 +64,9 @@ class TrainResult:
     interrupted: bool = False
     exit_code: int = 0
     """130 after SIGINT, 143 after SIGTERM (the run saved a checkpoint first), else 0."""
+    baselines: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Final-stage evaluation of the heuristic and random commanders on the same episodes
+    (commander runs only)."""
 
 
 @dataclass
@@ -423,7 +426,24 @@ class TrainingRun:
             if self.last_eval_frames != self.frames:
                 self._evaluate(final=True)
             self.save()
-        return self._result()
+        result = self._result()
+        if self.config.side == "commander":
+            result.baselines = self._evaluate_baselines()
+        return result
+
+    def _evaluate_baselines(self) -> dict[str, dict[str, float]]:
+        """Heuristic and random on the final evaluation's episodes, logged as `baseline/...`
+        and drawn as reference lines on the reward curve."""
+        cfg = self.config.curriculum
+        baselines = evaluate_baselines(
+            self.curriculum.stage, cfg.eval_episodes, opponent=self.config.opponent
+        )
+        self.metrics.log(
+            self.frames,
+            {f"baseline/{name}/return": m["eval/return"] for name, m in baselines.items()},
+        )
+        plot_reward_curve(self.run_dir / "metrics.csv", self.run_dir / "reward_curve.png")
+        return baselines
 
     def _result(self, interrupted: bool = False, exit_code: int = 0) -> TrainResult:
         return TrainResult(

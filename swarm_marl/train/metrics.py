@@ -204,6 +204,13 @@ def plot_reward_curve(metrics_path: Path, out: Path) -> Path | None:
         ax.plot(x, y, color="#9ecae1", lw=1, label="train episodes (mean per batch)")
     x, y = zip(*series["eval/return"], strict=True)
     ax.plot(x, y, "o-", color="#08519c", lw=2, label="evaluation (deterministic)")
+    stage_start = max((f for f, _ in series.get("curriculum/stage", [])), default=0)
+    styles = {"heuristic": ("#2ca02c", "--"), "random": ("#7f7f7f", ":")}
+    for name, (colour, style) in styles.items():
+        if f"baseline/{name}/return" in series:  # measured on the final stage only
+            level = series[f"baseline/{name}/return"][-1][1]
+            ax.hlines(level, stage_start, x[-1], colors=colour, linestyles=style, lw=1.5,
+                      label=f"{name} commander (final stage)")  # fmt: skip
     for frames, stage in series.get("curriculum/stage", []):
         if frames > 0:
             ax.axvline(frames, color="#d62728", ls="--", lw=1)

@@ -61,8 +61,12 @@ def test_train_writes_a_complete_run_folder(run_dir: Path):
         "perf/fps",
         "perf/updates_per_s",
         "train/reward",
+        "baseline/heuristic/return",
+        "baseline/random/return",
     ):
         assert key in series, key
+    # the baselines play the final evaluation's episodes
+    assert series["baseline/heuristic/return"][-1][0] == series["eval/return"][-1][0]
     payload = load_checkpoint(run_dir)
     assert payload["frames"] >= 512 and payload["updates"] > 0
 
