@@ -256,6 +256,8 @@ class SelfPlayRun:
         atomic_write_text(
             self.run_dir / "versions.json", json.dumps(package_versions(), indent=2) + "\n"
         )
+        if not self.state_path.is_file():  # from now on the folder is resumable
+            atomic_write_text(self.state_path, json.dumps(self.state, indent=1) + "\n")
         try:
             for generation in range(config.generations):
                 self._generation(generation)

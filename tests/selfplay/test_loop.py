@@ -1,0 +1,260 @@
+"""The self-play loop end to end through the CLI at tiny budgets: artifacts, exact payoff
+recomputation, resume after interruptions (between jobs and inside a best response)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+from pathlib import Path
+
+import pytest
+import yaml
+
+from swarm_marl.cli import main
+from swarm_marl.selfplay import jobs
+from swarm_marl.selfplay.loop import STATE_FILE
+from swarm_marl.selfplay.payoff import PayoffTable
+from swarm_marl.train import loop as train_loop
+
+REAL_RUN_JOB = jobs.run_job
+# Small swarms and short episodes keep every job to about a second or two.
+SMALL_SWARMS = ["commander.spawn.0.count=12", "adversary.spawn.0.count=6", "max_cycles=12"]
+
+TINY = {
+    "kind": "selfplay",
+    "curriculum": "s1_only",
+    "agent": "td3_small",
+    "training_overrides": [
+        "eval_every_frames=100000",
+        "eval_episodes=1",
+        "checkpoint_every_frames=64",
+        "agent.collector.num_envs=8",
+        "agent.collector.frames_per_batch=32",
+        "agent.collector.init_random_frames=64",
+        "agent.collector.updates_per_batch=2",
+        "agent.network.features=16",
+        "agent.network.hidden=[16]",
+        "agent.replay.size=1024",
+        "agent.replay.batch_size=32",
+    ],
+    "br_budget_frames": 128,
+    "generations": 2,
+    "schedule": "both",
+    "meta_solver": "nash",
+    "anchors": ["direct", "spread"],
+    "anchor_weight": 0.3,
+    "scenario": "paper_s1",
+    "scenario_overrides": SMALL_SWARMS,
+    "payoff_episodes": 3,
+    "eval_seed": 7,
+    "exploitability_frames": 64,
+}
+
+
+def write_config(folder: Path, **changes) -> Path:
+    path = folder / "tiny_selfplay.yaml"
+    path.write_text(yaml.safe_dump({**TINY, **changes}))
+    return path
+
+
+def counting_executor(monkeypatch, calls: list[str], stop_after: int | None = None):
+    """Wrap the local executor: record job names; Ctrl-C before job `stop_after + 1`."""
+    real = REAL_RUN_JOB
+
+    def run(job, console=None):
+        if stop_after is not None and len(calls) >= stop_after:
+            raise KeyboardInterrupt
+        calls.append(job.name)
+        return real(job, console)
+
+    monkeypatch.setattr(jobs, "run_job", run)
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory):
+    """One uninterrupted run; the jobs it executed, in order."""
+    folder = tmp_path_factory.mktemp("selfplay")
+    config = write_config(folder)
+    calls: list[str] = []
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        counting_executor(monkeypatch, calls)
+        assert main(["selfplay", str(config), "--run-dir", str(folder / "run")]) == 0
+    return folder / "run", calls
+
+
+def test_a_run_writes_every_artifact(smoke):
+    run, calls = smoke
+    for name in (
+        "config.yaml",
+        "versions.json",
+        STATE_FILE,
+        "payoff.csv",
+        "payoff.png",
+        "nash.png",
+        "ratings.png",
+        "meta/g000.json",
+        "meta/g001.json",
+        "exploitability.json",
+        "pool/commander/g000.pt",
+        "pool/commander/g000.json",
+        "pool/commander/g001.pt",
+        "pool/adversary/g001.pt",
+        "pool/adversary/g001.json",
+        "pool/adversary/mixture.json",
+    ):
+        assert (run / name).is_file(), name
+    versions = json.loads((run / "versions.json").read_text())
+    assert {"torch", "torchrl", "swarm_marl"} <= set(versions)
+
+    # 3 best responses, then new rows/columns only: 2 (gen 0) + 4 (gen 1) payoff entries,
+    # then 2 exploitability best responses and their 2 evaluations.
+    assert [c for c in calls if "/br-" in c] == [
+        "g000/br-commander",
+        "g001/br-commander",
+        "g001/br-adversary",
+        "exploit/br-commander",
+        "exploit/br-adversary",
+    ]
+    table = PayoffTable.load(run)
+    assert len(table) == 6 and len(set(calls)) == len(calls)
+    main_payoffs = [c for c in calls if c.startswith("payoff/") and "exploit/" not in c]
+    assert len(main_payoffs) == 6
+    assert (
+        table.missing(
+            ["commander/g000", "commander/g001"],
+            ["adversary/g001", "scripted:direct", "scripted:spread"],
+        )
+        == []
+    )
+
+    meta = json.loads((run / "meta/g001.json").read_text())
+    assert meta["commanders"] == ["commander/g000", "commander/g001"]
+    assert meta["adversaries"] == ["adversary/g001"]
+    assert sum(meta["commander_mixture"].values()) == pytest.approx(1.0)
+    assert meta["value"] is not None and set(meta["ratings"]) == {"commander", "adversary"}
+    assert json.loads((run / "meta/g000.json").read_text())["value"] is None
+
+    # The gen-1 commander trained against the anchors only (no learned adversary yet).
+    info = json.loads((run / "pool/commander/g001.json").read_text())
+    assert info["opponent_mixture"] == {"scripted:direct": 0.5, "scripted:spread": 0.5}
+    assert info["generation"] == 1 and info["frames"] >= 128 and len(info["sha256"]) == 64
+    adversary = json.loads((run / "pool/adversary/g001.json").read_text())
+    assert adversary["opponent_mixture"] == {"g000.pt": 1.0}
+
+    report = json.loads((run / "exploitability.json").read_text())
+    assert report["frames"] == 64
+    assert report["commander"]["exploitability_lower_bound"] >= 0.0
+
+
+def test_a_payoff_entry_recomputed_from_the_snapshots_is_identical(smoke):
+    run, _ = smoke
+    table = PayoffTable.load(run)
+    for commander, adversary in [
+        ("commander/g001", "adversary/g001"),
+        ("commander/g000", "scripted:spread"),
+    ]:
+        stored = table.get(commander, adversary)
+        spec = {
+            name: name
+            if name.startswith("scripted:")
+            else f"policy:{run / 'pool' / name.split('/')[0] / name.split('/')[1]}.pt"
+            for name in (commander, adversary)
+        }
+        job = jobs.payoff_job(
+            "again",
+            commander=commander,
+            adversary=adversary,
+            commander_spec=spec[commander],
+            adversary_spec=spec[adversary],
+            scenario="paper_s1",
+            overrides=SMALL_SWARMS,
+            episodes=3,
+            seed=7,
+            output=run.parent / "again" / "entry.json",
+        )
+        assert jobs.read_entry(jobs.run_job(job)) == stored
+
+
+def _snapshot_hashes(run: Path) -> dict[str, str]:
+    return {
+        f"{path.parent.name}/{path.stem}": json.loads(path.read_text())["sha256"]
+        for path in sorted((run / "pool").glob("*/g*.json"))
+    }
+
+
+def test_resume_after_ctrl_c_between_jobs_recomputes_nothing(smoke, tmp_path, monkeypatch):
+    """Interrupted and resumed, a run (without the final exploitability step) ends with
+    the same pool, payoff table and meta-games as the uninterrupted one."""
+    reference, reference_calls = smoke
+    config = write_config(tmp_path, exploitability_frames=0)
+    run = tmp_path / "run"
+    first: list[str] = []
+    counting_executor(monkeypatch, first, stop_after=4)  # stops inside generation 1
+    assert main(["selfplay", str(config), "--run-dir", str(run)]) == 130
+    assert len(first) == 4
+    state = json.loads((run / STATE_FILE).read_text())["completed"]
+    assert set(first) <= set(state)
+    kept = {name: (run / "pool" / name).read_bytes() for name in ("commander/g000.pt",)}
+
+    second: list[str] = []
+    counting_executor(monkeypatch, second)
+    assert main(["selfplay", "--resume", str(run)]) == 0
+    assert not set(first) & set(second)  # nothing completed ran again
+    expected = [
+        name for name in reference_calls if not name.startswith(("exploit/", "payoff/exploit"))
+    ]
+    expected = [name for name in expected if "|exploit/" not in name]
+    assert first + second == expected  # and nothing was skipped
+
+    assert (run / "payoff.csv").read_text() == (reference / "payoff.csv").read_text()
+    assert _snapshot_hashes(run) == _snapshot_hashes(reference)
+    assert all((run / "pool" / name).read_bytes() == data for name, data in kept.items())
+    for name in ("g000", "g001"):
+        assert json.loads((run / f"meta/{name}.json").read_text()) == json.loads(
+            (reference / f"meta/{name}.json").read_text()
+        )
+    # A finished run resumed again has nothing left to do.
+    third: list[str] = []
+    counting_executor(monkeypatch, third)
+    assert main(["selfplay", "--resume", str(run)]) == 0
+    assert third == []
+
+
+def test_a_best_response_interrupted_midway_resumes_its_own_run(tmp_path, monkeypatch):
+    config = write_config(tmp_path, generations=1, anchors=["direct"], exploitability_frames=0)
+    run = tmp_path / "run"
+    real_update = train_loop.Learner.update
+    count = {"n": 0}
+
+    def interrupted_update(self, *args, **kwargs):
+        count["n"] += 1
+        if count["n"] == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real_update(self, *args, **kwargs)
+
+    monkeypatch.setattr(train_loop.Learner, "update", interrupted_update)
+    assert main(["selfplay", str(config), "--run-dir", str(run)]) == 130
+    br_run = run / "runs" / "g000-commander"
+    assert (br_run / "checkpoint.pt").is_file()
+    assert "g000/br-commander" not in json.loads((run / STATE_FILE).read_text())["completed"]
+    frames_at_stop = train_loop.load_checkpoint(br_run)["frames"]
+    assert 0 < frames_at_stop < 128
+
+    monkeypatch.setattr(train_loop.Learner, "update", real_update)
+    resumed = []
+    original_train = train_loop.train
+
+    def spy_train(config, run_dir, resume=False, **kwargs):
+        resumed.append(resume)
+        return original_train(config, run_dir, resume=resume, **kwargs)
+
+    import swarm_marl.train as train_package
+
+    monkeypatch.setattr(train_package, "train", spy_train)
+    assert main(["selfplay", "--resume", str(run)]) == 0
+    assert resumed == [True]
+    assert train_loop.load_checkpoint(br_run)["frames"] >= 128
+    completed = json.loads((run / STATE_FILE).read_text())["completed"]
+    assert {"g000/br-commander", "g000/snapshot-commander", "g000/meta"} <= set(completed)
+    assert len(PayoffTable.load(run)) == 1
