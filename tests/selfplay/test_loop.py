@@ -258,3 +258,41 @@ def test_a_best_response_interrupted_midway_resumes_its_own_run(tmp_path, monkey
     completed = json.loads((run / STATE_FILE).read_text())["completed"]
     assert {"g000/br-commander", "g000/snapshot-commander", "g000/meta"} <= set(completed)
     assert len(PayoffTable.load(run)) == 1
+
+
+def test_tournament_plays_every_pairing_and_writes_the_payoff_files(smoke, tmp_path):
+    run, _ = smoke
+    out = tmp_path / "tournament"
+    command = [
+        "tournament",
+        str(run),  # a self-play run folder: every pool snapshot
+        str(run / "runs" / "g001-adversary"),  # a training run folder: its policy.pt
+        "--scripted",
+        "direct",
+        "--episodes",
+        "2",
+        "--scenario",
+        "paper_s1",
+        "--out",
+        str(out),
+        *[arg for override in SMALL_SWARMS for arg in ("--set", override)],
+    ]
+    assert main(command) == 0
+    table = PayoffTable.load(out)
+    commanders = [f"{run.name}/commander/g000", f"{run.name}/commander/g001"]
+    adversaries = [f"{run.name}/adversary/g001", "g001-adversary", "scripted:direct"]
+    assert table.commanders == commanders and len(table) == 6
+    assert table.missing(commanders, adversaries) == []
+    assert (out / "payoff.png").is_file() and (out / "ratings.json").is_file()
+    # The run's snapshot and the training run's policy are the same weights.
+    for commander in commanders:
+        snapshot, run_policy = (table.get(commander, name) for name in adversaries[:2])
+        assert snapshot.mean_return == run_policy.mean_return
+    # Run again into the same folder: nothing left to play.
+    assert main(command) == 0 and len(PayoffTable.load(out)) == 6
+
+
+def test_tournament_without_an_adversary_is_a_clear_error(smoke, capsys):
+    run, _ = smoke
+    assert main(["tournament", str(run / "pool" / "commander" / "g000.pt")]) == 2
+    assert "need at least one commander and one adversary" in capsys.readouterr().out
