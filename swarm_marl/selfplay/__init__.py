@@ -1,6 +1,9 @@
-"""PSRO-style self-play pieces: meta-solvers, Bradley–Terry ratings, payoff table, plots.
+"""PSRO-style self-play: meta-solvers, Bradley–Terry ratings, payoff table, plots, loop.
 
-Pure and self-contained (no engine, no torch): the self-play loop composes them.
+The names re-exported here are pure and self-contained (no engine, no torch). The loop
+that composes them with the engine and TD3 training lives in submodules imported on
+demand: `selfplay.config` (`SelfPlayConfig`), `selfplay.jobs` (`Job`, `run_job`, the
+local executor), `selfplay.loop` (`run_selfplay`) and `selfplay.tournament`.
 """
 
 from swarm_marl.selfplay.payoff import PayoffEntry, PayoffTable, PayoffTableError

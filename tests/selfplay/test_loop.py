@@ -296,3 +296,43 @@ def test_tournament_without_an_adversary_is_a_clear_error(smoke, capsys):
     run, _ = smoke
     assert main(["tournament", str(run / "pool" / "commander" / "g000.pt")]) == 2
     assert "need at least one commander and one adversary" in capsys.readouterr().out
+
+
+def test_alternate_schedule_with_warm_started_best_responses(tmp_path):
+    config = write_config(
+        tmp_path,
+        generations=3,
+        schedule="alternate",
+        br_init="latest",
+        meta_solver="pfsp",
+        anchors=["direct"],
+        exploitability_frames=0,
+    )
+    run = tmp_path / "run"
+    assert main(["selfplay", str(config), "--run-dir", str(run)]) == 0
+    assert sorted(p.name for p in (run / "pool" / "commander").glob("*.pt")) == [
+        "g000.pt",
+        "g002.pt",
+    ]
+    assert [p.name for p in (run / "pool" / "adversary").glob("*.pt")] == ["g001.pt"]
+    info = json.loads((run / "pool/commander/g002.json").read_text())
+    # Continued the generation-0 commander: its frames plus this generation's budget.
+    assert info["parent"] == "commander/g000" and info["frames"] == 2 * 128
+    assert info["opponent_mixture"] == {"g001.pt": 0.7, "scripted:direct": 0.3}
+    meta = json.loads((run / "meta/g002.json").read_text())
+    assert meta["meta_solver"] == "pfsp" and len(meta["commander_mixture"]) == 2
+
+
+def test_a_loaded_initial_commander_needs_no_training(smoke, tmp_path):
+    run, _ = smoke
+    policy = run / "runs" / "g000-commander"  # a training run folder
+    config = write_config(
+        tmp_path, generations=1, initial_commander=str(policy), exploitability_frames=0
+    )
+    calls: list[str] = []
+    with pytest.MonkeyPatch.context() as monkeypatch:
+        counting_executor(monkeypatch, calls)
+        assert main(["selfplay", str(config), "--run-dir", str(tmp_path / "loaded")]) == 0
+    assert all(name.startswith("payoff/") for name in calls) and len(calls) == 2
+    loaded = json.loads((tmp_path / "loaded/pool/commander/g000.json").read_text())
+    assert loaded["sha256"] == json.loads((run / "pool/commander/g000.json").read_text())["sha256"]
