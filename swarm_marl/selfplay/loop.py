@@ -287,11 +287,13 @@ class SelfPlayRun:
             job = self._best_response_job(role, generation, previous)
             mixture = ", ".join(f"{k} {v:.2f}" for k, v in job.inputs["mixture"].items())
             if not self.done(job.name):
+                value = previous["value"] if previous is not None else None
                 self._log(
                     generation,
                     f"training {role} best response, "
                     f"{job.inputs['run_config']['curriculum']['total_frames']:,} frames, "
-                    f"against {escape(mixture)}",
+                    f"against {escape(mixture)} (game value so far: "
+                    f"{'undefined' if value is None else f'{value:.3g}'})",
                 )
             if self._execute(job) is not None:
                 self._record(job.name, job.to_dict())
