@@ -23,6 +23,7 @@ Run folder::
     runs/gNNN-<role>/       best-response training runs (resumable)
     jobs/payoff/*.json      one payoff job's output each
     exploitability.json     (with exploitability_frames > 0) fresh best responses' gains
+    exploitability/gNNN-<role>/  their training runs (against generation NNN's meta-game)
 
 Payoff names: `commander/gNNN`, `adversary/gNNN`, `scripted:<strategy>`. The meta-game is
 the restricted game between the *learned* pools (anchors are mixed in afterwards, as in
@@ -562,10 +563,11 @@ class SelfPlayRun:
             mixture = {n: w for n, w in meta[f"{opponents}_mixture"].items() if w > 0.0}
             members = {f"{n.partition('/')[2]}.pt": w for n, w in mixture.items()}
             seed = config.seed + 1000 * config.generations + 500 + index
+            tag = f"g{generation:03d}-{role}"  # a longer run gets its own check
             job = jobs.best_response_job(
-                f"exploit/br-{role}",
+                f"exploit/br-{tag}",
                 run_config=self._run_config(role, seed, config.exploitability_frames),
-                run_dir=self.run_dir / "exploitability" / role,
+                run_dir=self.run_dir / "exploitability" / tag,
                 pool_folder=self.pool_dir(opponents),
                 mixture=members,
             )
@@ -577,7 +579,7 @@ class SelfPlayRun:
                 )
             if self._execute(job) is not None:
                 self._record(job.name, job.to_dict())
-            br_name = f"exploit/{role}"
+            br_name = f"exploit/{tag}"
             policy = str(Path(job.output) / "policy.pt")
 
             def specs(name: str, br_name=br_name, policy=policy) -> str:

@@ -108,13 +108,13 @@ def test_a_run_writes_every_artifact(smoke):
     assert {"torch", "torchrl", "swarm_marl"} <= set(versions)
 
     # 3 best responses, then new rows/columns only: 2 (gen 0) + 4 (gen 1) payoff entries,
-    # then 2 exploitability best responses and their 2 evaluations.
+    # then 2 exploitability best responses and their evaluations (one per mixture member).
     assert [c for c in calls if "/br-" in c] == [
         "g000/br-commander",
         "g001/br-commander",
         "g001/br-adversary",
-        "exploit/br-commander",
-        "exploit/br-adversary",
+        "exploit/br-g001-commander",
+        "exploit/br-g001-adversary",
     ]
     table = PayoffTable.load(run)
     assert len(table) == 6 and len(set(calls)) == len(calls)
@@ -219,6 +219,21 @@ def test_resume_after_ctrl_c_between_jobs_recomputes_nothing(smoke, tmp_path, mo
     counting_executor(monkeypatch, third)
     assert main(["selfplay", "--resume", str(run)]) == 0
     assert third == []
+
+    # Resumed with more generations, it only adds the new rows and columns.
+    fourth: list[str] = []
+    counting_executor(monkeypatch, fourth)
+    assert main(["selfplay", "--resume", str(run), "--set", "generations=3"]) == 0
+    payoffs = [name for name in fourth if name.startswith("payoff/")]
+    assert [name for name in fourth if not name.startswith("payoff/")] == [
+        "g002/br-commander",
+        "g002/br-adversary",
+    ]
+    assert len(payoffs) == 3 * 4 - 2 * 3 and len(PayoffTable.load(run)) == 12
+    assert json.loads((run / "meta/g002.json").read_text())["adversaries"] == [
+        "adversary/g001",
+        "adversary/g002",
+    ]
 
 
 def test_a_best_response_interrupted_midway_resumes_its_own_run(tmp_path, monkeypatch):
