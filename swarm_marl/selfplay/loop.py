@@ -49,7 +49,7 @@ import json
 import os
 import platform
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -77,6 +77,7 @@ STATE_FILE = "selfplay_state.json"
 STATE_FORMAT = "swarm_marl.selfplay_state.v1"
 ROLES = ("commander", "adversary")
 Executor = Callable[[jobs.Job], Path]
+JobMap = Callable[[Sequence[jobs.Job]], Iterable[tuple[jobs.Job, Path]]]
 
 
 def other_role(role: str) -> str:
@@ -135,8 +136,10 @@ class SelfPlayRun:
         resume: bool = False,
         console: Console | None = None,
         executor: Executor | None = None,
+        job_map: JobMap | None = None,
     ) -> None:
         self.config = config
+        self._job_map = job_map
         self.run_dir = Path(run_dir).resolve()
         self.console = console or Console(quiet=True)
         self._executor = executor
@@ -190,20 +193,44 @@ class SelfPlayRun:
         self.state["completed"][name] = json.loads(self._key(record))
         atomic_write_text(self.state_path, json.dumps(self.state, indent=1) + "\n")
 
-    def _execute(self, job: jobs.Job) -> Path | None:
-        """Run `job` unless recorded; None when it was already done."""
+    def _recorded(self, job: jobs.Job) -> bool:
+        """Whether `job` is complete (and recorded exactly as planned now)."""
         recorded = self.state["completed"].get(job.name)
-        if recorded is not None:
-            if recorded != json.loads(self._key(job.to_dict())):
-                raise ConfigError(
-                    f"{self.state_path}: completed job {job.name} differs from the one this "
-                    "config plans; resume with the run's own config.yaml"
-                )
-            return None
-        executor = self._executor or (lambda j: jobs.run_job(j, self.console))
-        output = executor(job)
-        self.executed.append(job.name)
-        return Path(output)
+        if recorded is not None and recorded != json.loads(self._key(job.to_dict())):
+            raise ConfigError(
+                f"{self.state_path}: completed job {job.name} differs from the one this "
+                "config plans; resume with the run's own config.yaml"
+            )
+        return recorded is not None
+
+    def _sequential(self, pending: Sequence[jobs.Job]) -> Iterator[tuple[jobs.Job, Path]]:
+        executor = self._executor or (lambda job: jobs.run_job(job, self.console))
+        for job in pending:
+            yield job, Path(executor(job))
+
+    def _run_all(self, planned: Sequence[jobs.Job]) -> Iterator[tuple[jobs.Job, Path, bool]]:
+        """`(job, output, ran)` for every planned job; recorded ones are not run again.
+
+        The pending jobs are independent: they go to the job map together, which yields
+        each as it completes (the local default runs them one by one, lazily, so the
+        caller records each before the next starts).
+        """
+        pending = []
+        for job in planned:
+            if self._recorded(job):
+                yield job, Path(job.output), False
+            else:
+                pending.append(job)
+        if pending:
+            for job, output in (self._job_map or self._sequential)(pending):
+                self.executed.append(job.name)
+                yield job, Path(output), True
+
+    def _execute(self, job: jobs.Job) -> Path | None:
+        """Run one job unless recorded; None when it was already done."""
+        for _, output, ran in self._run_all([job]):
+            return output if ran else None
+        return None  # pragma: no cover
 
     def _log(self, generation: int | str, text: str) -> None:
         total = self.config.generations
@@ -284,8 +311,9 @@ class SelfPlayRun:
         if generation == 0 and config.initial_commander != "train":
             self._load_initial_commander()
         previous = self._meta(generation - 1) if generation > 0 else None
+        planned = {}
         for role in config.roles(generation):
-            job = self._best_response_job(role, generation, previous)
+            job = planned[role] = self._best_response_job(role, generation, previous)
             mixture = ", ".join(f"{k} {v:.2f}" for k, v in job.inputs["mixture"].items())
             if not self.done(job.name):
                 value = previous["value"] if previous is not None else None
@@ -296,8 +324,10 @@ class SelfPlayRun:
                     f"against {escape(mixture)} (game value so far: "
                     f"{'undefined' if value is None else f'{value:.3g}'})",
                 )
-            if self._execute(job) is not None:
+        for job, _, ran in self._run_all(list(planned.values())):  # independent jobs
+            if ran:
                 self._record(job.name, job.to_dict())
+        for role, job in planned.items():
             self._snapshot(role, generation, job)
         self._fill_payoff(generation)
         self._solve(generation)
@@ -454,17 +484,15 @@ class SelfPlayRun:
 
     def _fill_payoff(self, generation: int) -> None:
         names = self.names(generation)
-        for commander, adversary in self.table.missing(
-            names["commander"], [*names["adversary"], *self.anchors]
-        ):
-            job = self.payoff_job(commander, adversary)
-            output = self._execute(job)
-            entry = jobs.read_entry(output if output is not None else job.output)
+        missing = self.table.missing(names["commander"], [*names["adversary"], *self.anchors])
+        planned = [self.payoff_job(commander, adversary) for commander, adversary in missing]
+        for job, output, _ in self._run_all(planned):  # independent jobs
+            entry = jobs.read_entry(output)
             self.table.add(entry, on_duplicate="replace")  # table first, then the state
             self._record(job.name, job.to_dict())
             self._log(
                 generation,
-                f"payoff {escape(commander)} vs {escape(adversary)}: return "
+                f"payoff {escape(entry.commander)} vs {escape(entry.adversary)}: return "
                 f"{entry.mean_return:.3g} (eliminated {entry.elimination_rate:.0%}, "
                 f"leaked {entry.leak_rate:.0%}, {entry.episodes} episodes)",
             )
@@ -620,9 +648,17 @@ def run_selfplay(
     resume: bool = False,
     console: Console | None = None,
     executor: Executor | None = None,
+    job_map: JobMap | None = None,
 ) -> int:
-    """Run (or resume) a self-play experiment in `run_dir`; returns an exit code."""
-    run = SelfPlayRun(config, run_dir, resume=resume, console=console, executor=executor)
+    """Run (or resume) a self-play experiment in `run_dir`; returns an exit code.
+
+    `executor` runs one job (default: `jobs.run_job` here); `job_map` takes a batch of
+    independent jobs and yields `(job, output)` as each completes, in any order (e.g.
+    Ray tasks); without it the batch runs one job at a time through `executor`.
+    """
+    run = SelfPlayRun(
+        config, run_dir, resume=resume, console=console, executor=executor, job_map=job_map
+    )
     try:
         return run.run()
     finally:

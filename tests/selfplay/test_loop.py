@@ -13,7 +13,8 @@ import yaml
 
 from swarm_marl.cli import main
 from swarm_marl.selfplay import jobs
-from swarm_marl.selfplay.loop import STATE_FILE
+from swarm_marl.selfplay.config import load_saved_selfplay_config
+from swarm_marl.selfplay.loop import STATE_FILE, run_selfplay
 from swarm_marl.selfplay.payoff import PayoffTable
 from swarm_marl.train import loop as train_loop
 
@@ -197,17 +198,23 @@ def test_resume_after_ctrl_c_between_jobs_recomputes_nothing(smoke, tmp_path, mo
     assert set(first) <= set(state)
     kept = {name: (run / "pool" / name).read_bytes() for name in ("commander/g000.pt",)}
 
+    # Resumed through the API with a job map that completes each batch of independent
+    # jobs in reverse order, as a distributed engine might.
     second: list[str] = []
-    counting_executor(monkeypatch, second)
-    assert main(["selfplay", "--resume", str(run)]) == 0
-    assert not set(first) & set(second)  # nothing completed ran again
-    expected = [
-        name for name in reference_calls if not name.startswith(("exploit/", "payoff/exploit"))
-    ]
-    expected = [name for name in expected if "|exploit/" not in name]
-    assert first + second == expected  # and nothing was skipped
 
-    assert (run / "payoff.csv").read_text() == (reference / "payoff.csv").read_text()
+    def reversed_job_map(pending):
+        for job in reversed(list(pending)):
+            second.append(job.name)
+            yield job, REAL_RUN_JOB(job)
+
+    resumed = load_saved_selfplay_config(run)
+    assert run_selfplay(resumed, run, resume=True, job_map=reversed_job_map) == 0
+    assert not set(first) & set(second)  # nothing completed ran again
+    expected = [name for name in reference_calls if "exploit/" not in name]
+    assert sorted(first + second) == sorted(expected)  # and nothing was skipped
+
+    rows = sorted((run / "payoff.csv").read_text().splitlines())
+    assert rows == sorted((reference / "payoff.csv").read_text().splitlines())
     assert _snapshot_hashes(run) == _snapshot_hashes(reference)
     assert all((run / "pool" / name).read_bytes() == data for name, data in kept.items())
     for name in ("g000", "g001"):
