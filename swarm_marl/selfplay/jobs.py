@@ -67,8 +67,14 @@ def best_response_job(
     pool_folder: str | Path,
     mixture: dict[str, float],
     init_from: str | None = None,
+    parent: str | None = None,
+    seed: int | None = None,
 ) -> Job:
-    """Train `run_config` (a `RunConfig` dump whose opponent is `pool:<pool_folder>`)."""
+    """Train `run_config` (a `RunConfig` dump whose opponent is `pool:<pool_folder>`).
+
+    `init_from`: a run folder to continue (warm start); `parent` and `seed` are recorded
+    for the snapshot's metadata.
+    """
     return Job(
         "best_response",
         name,
@@ -77,6 +83,8 @@ def best_response_job(
             "pool_folder": str(pool_folder),
             "mixture": dict(mixture),
             "init_from": init_from,
+            "parent": parent,
+            "seed": seed,
         },
         str(run_dir),
     )

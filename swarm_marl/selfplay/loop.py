@@ -386,17 +386,16 @@ class SelfPlayRun:
                 init_from = str(parent_dir)
                 parent = policy_name(role, trained[-1])
                 frames += int(load_checkpoint(parent_dir / "checkpoint.pt")["frames"])
-        job = jobs.best_response_job(
+        return jobs.best_response_job(
             f"g{generation:03d}/br-{role}",
             run_config=self._run_config(role, seed, frames),
             run_dir=self.br_run_dir(role, generation),
             pool_folder=self.pool_dir(other_role(role)),
             mixture=self.training_mixture(role, previous),
             init_from=init_from,
+            parent=parent,
+            seed=seed,
         )
-        job.inputs["parent"] = parent
-        job.inputs["seed"] = seed
-        return job
 
     def _snapshot(self, role: str, generation: int, job: jobs.Job) -> None:
         """Copy the best response's policy into the pool, with its metadata beside it."""
@@ -598,6 +597,7 @@ class SelfPlayRun:
                 run_dir=self.run_dir / "exploitability" / tag,
                 pool_folder=self.pool_dir(opponents),
                 mixture=members,
+                seed=seed,
             )
             if not self.done(job.name):
                 self._log(
