@@ -387,12 +387,15 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _list(args: argparse.Namespace) -> int:
+    from swarm_marl.train.config import is_selfplay_config, training_curricula
+
     lines = {
         "scenarios:  ": available_names("envs"),
         "strategies: ": available_strategies(),
         "commanders: ": [*COMMANDERS, *PER_UNIT_CONTROLLERS],
         "agents:     ": available_names("agents"),
-        "curricula:  ": available_names("curricula"),
+        "curricula:  ": training_curricula(),
+        "self-play:  ": [n for n in available_names("curricula") if is_selfplay_config(n)],
     }
     for label, names in lines.items():
         console.print(label + escape(", ".join(names)))

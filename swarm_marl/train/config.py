@@ -20,7 +20,7 @@ from swarm_marl.config.loading import (
     validate_config,
 )
 from swarm_marl.config.schema import Name, PositiveFloat, Probability, Section, safe_name
-from swarm_marl.paths import resolve_config_path
+from swarm_marl.paths import available_names, resolve_config_path
 
 PositiveInt = Annotated[int, Field(ge=1)]
 
@@ -192,8 +192,24 @@ def _load_named(folder: str, name_or_path: str | Path) -> dict[str, Any]:
         kind = "agent" if folder == "agents" else "curriculum"
         raise ConfigError(not_found_message(kind, folder, name_or_path))
     data = read_yaml(path)
+    if data.get("kind") == "selfplay":
+        raise ConfigError(
+            f"{path}: a self-play config, not a training curriculum; "
+            f"run it with `swarm-marl selfplay {name_or_path}`"
+        )
     data.setdefault("name", safe_name(path.stem))
     return data
+
+
+def is_selfplay_config(name: str) -> bool:
+    """True for a shipped `curricula/` file that configures self-play (`kind: selfplay`)."""
+    path = resolve_config_path("curricula", name)
+    return path is not None and read_yaml(path).get("kind") == "selfplay"
+
+
+def training_curricula() -> list[str]:
+    """Shipped curricula that `swarm-marl train` runs (self-play configs apart)."""
+    return [name for name in available_names("curricula") if not is_selfplay_config(name)]
 
 
 _TOP_LEVEL_SHORTCUTS = {"total_frames": "curriculum.total_frames",

@@ -5,7 +5,7 @@ import pytest
 from swarm_marl.config import ConfigError, load_scenario
 from swarm_marl.config.schema import NAME_PATTERN, Section, safe_name
 from swarm_marl.paths import available_names
-from swarm_marl.train.config import load_run_config, load_saved_run_config
+from swarm_marl.train.config import load_run_config, load_saved_run_config, training_curricula
 
 
 def _all_sections(cls: type = Section) -> list[type]:
@@ -119,11 +119,20 @@ def test_good_names_pass(name):
     assert load_run_config("quick", "td3", [f"curriculum.stages.0.name={name}"])
 
 
-@pytest.mark.parametrize("curriculum", available_names("curricula"))
+@pytest.mark.parametrize("curriculum", training_curricula())
 @pytest.mark.parametrize("agent", available_names("agents"))
 def test_shipped_agents_and_curricula_load(agent, curriculum):
     config = load_run_config(curriculum, agent)
     assert config.agent.name == agent and config.curriculum.name == curriculum
+
+
+def test_a_self_play_config_is_not_a_training_curriculum():
+    assert set(available_names("curricula")) - set(training_curricula()) == {
+        "selfplay",
+        "selfplay_smoke",
+    }
+    with pytest.raises(ConfigError, match=r"a self-play config.*swarm-marl selfplay"):
+        load_run_config("selfplay_smoke", "td3_small")
 
 
 def test_a_file_stem_that_is_no_name_gives_a_safe_default_name(tmp_path):
