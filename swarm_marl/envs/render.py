@@ -24,6 +24,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Ellipse
 
+from swarm_marl.files import atomic_write
+
 GROUP_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b",
                  "#e377c2", "#17becf", "#bcbd22", "#7f7f7f", "#d62728"]  # fmt: skip
 
@@ -127,30 +129,38 @@ def _draw_mixture(ax, fit, env: int, scale: np.ndarray, colour: str) -> None:
 
 
 def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 4.0) -> Path:
-    """Save frames as a GIF, or an MP4 when the name ends in .mp4 and ffmpeg exists."""
+    """Save frames as a GIF, or an MP4 when the name ends in .mp4 and ffmpeg exists.
+
+    Written atomically (`swarm_marl.files.atomic_write`): a reader never sees half a file.
+    """
     path = Path(path)
     if not frames:
         raise ValueError("write_video: no frames to write")
-    path.parent.mkdir(parents=True, exist_ok=True)
     suffix = path.suffix.lower()
-    temporary = path.with_name(f".{path.name}.tmp{suffix}")
-    if suffix == ".gif":
-        from PIL import Image
+    if suffix not in (".gif", ".mp4"):
+        raise ValueError(f"write_video: unsupported file type {suffix!r}; use .gif or .mp4")
+    ffmpeg = shutil.which("ffmpeg")
+    if suffix == ".mp4" and ffmpeg is None:
+        raise RuntimeError("writing .mp4 needs ffmpeg on PATH; write a .gif instead")
 
-        images = [Image.fromarray(frame) for frame in frames]
-        images[0].save(
-            temporary, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0
-        )
-    elif suffix == ".mp4":
-        ffmpeg = shutil.which("ffmpeg")
-        if ffmpeg is None:
-            raise RuntimeError("writing .mp4 needs ffmpeg on PATH; write a .gif instead")
+    def write(temporary: Path) -> None:
+        if suffix == ".gif":
+            from PIL import Image
+
+            images = [Image.fromarray(frame) for frame in frames]
+            images[0].save(
+                temporary,
+                save_all=True,
+                append_images=images[1:],
+                duration=int(1000 / fps),
+                loop=0,
+                format="GIF",
+            )
+            return
         height, width, _ = frames[0].shape
         command = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
                    "-s", f"{width}x{height}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p",
-                   str(temporary)]  # fmt: skip
+                   "-f", "mp4", str(temporary)]  # fmt: skip
         subprocess.run(command, input=np.stack(frames).tobytes(), check=True)
-    else:
-        raise ValueError(f"write_video: unsupported file type {suffix!r}; use .gif or .mp4")
-    temporary.replace(path)  # atomic: a reader never sees half a file
-    return path
+
+    return atomic_write(path, write)
