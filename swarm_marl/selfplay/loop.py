@@ -49,6 +49,7 @@ import json
 import os
 import platform
 import shutil
+import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from importlib import metadata
 from pathlib import Path
@@ -485,6 +486,7 @@ class SelfPlayRun:
         names = self.names(generation)
         missing = self.table.missing(names["commander"], [*names["adversary"], *self.anchors])
         planned = [self.payoff_job(commander, adversary) for commander, adversary in missing]
+        start = time.perf_counter()
         for job, output, _ in self._run_all(planned):  # independent jobs
             entry = jobs.read_entry(output)
             self.table.add(entry, on_duplicate="replace")  # table first, then the state
@@ -494,6 +496,14 @@ class SelfPlayRun:
                 f"payoff {escape(entry.commander)} vs {escape(entry.adversary)}: return "
                 f"{entry.mean_return:.3g} (eliminated {entry.elimination_rate:.0%}, "
                 f"leaked {entry.leak_rate:.0%}, {entry.episodes} episodes)",
+            )
+        if planned:
+            elapsed = time.perf_counter() - start
+            self._log(
+                generation,
+                f"payoff: {len(planned)} entries in {elapsed:.1f} s "
+                f"({len(planned) / max(elapsed, 1e-9):.2f} entries/s, "
+                f"{self.config.payoff_episodes} episodes each, batched)",
             )
 
     def _solve(self, generation: int) -> None:
