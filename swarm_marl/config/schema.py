@@ -17,6 +17,7 @@ STATE_FIELDS = ("x", "y", "theta", "v", "omega")
 """Unit state components, in the order of the last axis of a `(B, N, 5)` state."""
 
 PositiveFloat = Annotated[float, Field(gt=0)]
+PositiveInt = Annotated[int, Field(ge=1)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
 Probability = Annotated[float, Field(ge=0, le=1)]
 Vector2 = Annotated[list[float], Field(min_length=2, max_length=2)]

@@ -18,10 +18,8 @@ from swarm_marl.config.loading import (
     read_yaml,
     validate_config,
 )
-from swarm_marl.config.schema import Name, Probability, Section, safe_name
+from swarm_marl.config.schema import Name, PositiveInt, Probability, Section, safe_name
 from swarm_marl.paths import resolve_config_path
-
-PositiveInt = Annotated[int, Field(ge=1)]
 
 ALL_STRATEGIES = "all"
 

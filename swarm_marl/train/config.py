@@ -19,10 +19,15 @@ from swarm_marl.config.loading import (
     read_yaml,
     validate_config,
 )
-from swarm_marl.config.schema import Name, PositiveFloat, Probability, Section, safe_name
+from swarm_marl.config.schema import (
+    Name,
+    PositiveFloat,
+    PositiveInt,
+    Probability,
+    Section,
+    safe_name,
+)
 from swarm_marl.paths import available_names, resolve_config_path
-
-PositiveInt = Annotated[int, Field(ge=1)]
 
 
 class NetworkConfig(Section):
