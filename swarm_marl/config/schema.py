@@ -320,5 +320,9 @@ class ScenarioConfig(Section):
     """Decision steps before truncation."""
     observation: ObservationConfig = ObservationConfig()
     action: ActionConfig = ActionConfig()
+    backend: Literal["auto", "numba", "torch"] = "auto"
+    """Who runs the decision step: compiled `numba` kernels (CPU only), batched `torch`
+    (any device; the CPU reference), or `auto` (numba on a CPU, torch elsewhere)."""
     stats_backend: Literal["torch", "sklearn"] = "torch"
-    """Who fits the GMMs and k-means: batched torch, or scikit-learn (the reference)."""
+    """Who fits the GMMs and k-means in the torch backend: batched torch, or
+    scikit-learn (the reference; `sklearn` makes `auto` pick the torch backend)."""
