@@ -29,18 +29,19 @@ from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario
 from swarm_marl.control import DecodedAction, GroupController, check_action
 from swarm_marl.core import (
     BatchRandom,
-    EngagementOutcome,
     SpawnDistribution,
     resolve_engagement,
     rollout,
 )
 from swarm_marl.core.memory import check_memory
 from swarm_marl.core.rng import Seed, check_seeds
+from swarm_marl.core.sides import Side
 from swarm_marl.drivers import Driver, PoolDriver, ScriptedDriver, make_driver
 from swarm_marl.observation import SwarmObserver, observation_size
 from swarm_marl.opponents import SideSpec, parse_side_spec
 from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
+from swarm_marl.stats import GaussianMixtureFit
 
 COUNTER_KEYS = (
     "eliminated",  # adversary units eliminated by controlled units
@@ -58,6 +59,22 @@ COUNTER_KEYS = (
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
 SIDES = ("commander", "adversary")
 _POOL_SALTS = {"commander": 61, "adversary": 67}  # per-side streams of pool draws
+
+
+def choose_backend(config: ScenarioConfig, device: torch.device) -> str:
+    """The backend `config.backend` asks for on `device` (`auto`: numba on a CPU).
+
+    numba runs on the CPU only, and the scikit-learn statistics are a torch-backend
+    reference, so `auto` picks torch for those; asking for numba there is an error.
+    """
+    wanted = config.backend
+    if wanted == "auto":
+        return "numba" if device.type == "cpu" and config.stats_backend == "torch" else "torch"
+    if wanted == "numba" and device.type != "cpu":
+        raise ConfigError(f"backend: numba runs on the CPU only, not on {device}; use torch")
+    if wanted == "numba" and config.stats_backend != "torch":
+        raise ConfigError("backend: stats_backend=sklearn needs backend torch (or auto)")
+    return wanted
 
 
 @dataclass
@@ -110,10 +127,18 @@ class SwarmEngagement:
         self.device = torch.device(device)
         check_memory(self.config, num_envs, self.device)  # before any (B, N) tensor exists
         cfg = self.config
-        self.commander_spawn = SpawnDistribution(cfg.commander, cfg.dynamics, cfg.map, self.device)
-        self.adversary_spawn = SpawnDistribution(cfg.adversary, cfg.dynamics, cfg.map, self.device)
-        self.num_commander_units = self.commander_spawn.num_units
-        self.num_adversary_units = self.adversary_spawn.num_units
+        self.backend = choose_backend(cfg, self.device)
+        """`"numba"` (compiled CPU kernels) or `"torch"`: who runs the decision step."""
+        self.sides: dict[str, Side] = {
+            name: Side(
+                name,
+                SpawnDistribution(getattr(cfg, name), cfg.dynamics, cfg.map, self.device),
+                BatchRandom(num_envs, self.device, salt=salt),
+                num_envs,
+            )
+            for name, salt in (("commander", _COMMANDER_SALT), ("adversary", _ADVERSARY_SALT))
+        }
+        """Each swarm's units (state, alive mask), spawn distribution and decoding stream."""
         self.asset = torch.tensor(cfg.asset.position, device=self.device)
         self.map_bound = torch.tensor(
             [
@@ -134,11 +159,17 @@ class SwarmEngagement:
 
         self.spawn_rng = BatchRandom(num_envs, self.device, salt=_SPAWN_SALT)
         self.engagement_rng = BatchRandom(num_envs, self.device, salt=_ENGAGEMENT_SALT)
-        self.adversary_rng = BatchRandom(num_envs, self.device, salt=_ADVERSARY_SALT)
-        self.commander_rng = BatchRandom(num_envs, self.device, salt=_COMMANDER_SALT)
         self.stats_rng = BatchRandom(num_envs, self.device, salt=_STATS_SALT)
-        self.observer = SwarmObserver(cfg, num_envs, self.device, self.stats_rng)
-        self.group_controller = GroupController(cfg, self.device)
+        if self.backend == "numba":
+            from swarm_marl.kernels.backend import NumbaGroupController, NumbaObserver, Simulator
+
+            self._simulator: Simulator | None = Simulator(cfg)
+            self.observer = NumbaObserver(cfg, num_envs, self.device, self.stats_rng)
+            self.group_controller = NumbaGroupController(cfg, self.device)
+        else:
+            self._simulator = None
+            self.observer = SwarmObserver(cfg, num_envs, self.device, self.stats_rng)
+            self.group_controller = GroupController(cfg, self.device)
         self.observation_size = observation_size(cfg)
         self.action_size = cfg.action.action_size
         self.last_decoded: dict[str, DecodedAction] = {}
@@ -156,18 +187,6 @@ class SwarmEngagement:
         }
         """The driver of each side the caller does not act for (None: external)."""
 
-        self.commander_state = torch.zeros(
-            num_envs, self.num_commander_units, 5, device=self.device
-        )
-        self.adversary_state = torch.zeros(
-            num_envs, self.num_adversary_units, 5, device=self.device
-        )
-        self.commander_alive = torch.zeros(
-            num_envs, self.num_commander_units, dtype=torch.bool, device=self.device
-        )
-        self.adversary_alive = torch.zeros(
-            num_envs, self.num_adversary_units, dtype=torch.bool, device=self.device
-        )
         self.step_count = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
         self.episode_totals = {
             key: torch.zeros(num_envs, dtype=torch.int64, device=self.device)
@@ -193,8 +212,8 @@ class SwarmEngagement:
         return (
             self.spawn_rng,
             self.engagement_rng,
-            self.adversary_rng,
-            self.commander_rng,
+            self.sides["adversary"].rng,
+            self.sides["commander"].rng,
             self.stats_rng,
             *pools,
         )
@@ -214,6 +233,27 @@ class SwarmEngagement:
     def time(self) -> torch.Tensor:
         """(B,) seconds since each episode began."""
         return self.step_count.to(torch.float32) * self.config.dynamics.decision_dt
+
+    # One swarm's fields under their older names (the sides own them).
+    commander_state = Side.field("commander", "state")
+    adversary_state = Side.field("adversary", "state")
+    commander_alive = Side.field("commander", "alive")
+    adversary_alive = Side.field("adversary", "alive")
+    commander_rng = Side.field("commander", "rng", settable=False)
+    adversary_rng = Side.field("adversary", "rng", settable=False)
+    commander_spawn = Side.field("commander", "spawn", settable=False)
+    adversary_spawn = Side.field("adversary", "spawn", settable=False)
+    num_commander_units = Side.field("commander", "num_units", settable=False)
+    num_adversary_units = Side.field("adversary", "num_units", settable=False)
+
+    def latest_fit(self, side: str) -> GaussianMixtureFit | None:
+        """`side`'s mixture fit behind the latest observation (None before any)."""
+        summary = self.observer.latest.get(side)
+        return None if summary is None else summary.fit
+
+    def groups(self, side: str) -> DecodedAction | None:
+        """`side`'s latest decoded group action (None before its first decode)."""
+        return self.last_decoded.get(side)
 
     def adversary_view(self) -> EngagementView:
         """The batched state as a scripted strategy sees it."""
@@ -261,10 +301,8 @@ class SwarmEngagement:
         if seed is not None:
             for stream in self.random_streams:
                 stream.seed(seed, ids)
-        self.commander_state[ids] = self.commander_spawn.sample(self.spawn_rng, ids)
-        self.adversary_state[ids] = self.adversary_spawn.sample(self.spawn_rng, ids)
-        self.commander_alive[ids] = True
-        self.adversary_alive[ids] = True
+        for side in self.sides.values():  # commander first: the spawn stream's draw order
+            side.respawn(self.spawn_rng, ids)
         self.step_count[ids] = 0
         for total in self.episode_totals.values():
             total[ids] = 0
@@ -302,7 +340,6 @@ class SwarmEngagement:
         accelerations held for the decision step, clipped to the control bounds. Without
         `adversary_controls` the scripted strategy supplies them.
         """
-        cfg = self.config
         commander_controls = self._check_controls(
             "commander_controls", commander_controls, self.num_commander_units
         )
@@ -312,59 +349,66 @@ class SwarmEngagement:
             "adversary_controls", adversary_controls, self.num_adversary_units
         )
 
-        timer = self.timer
+        if self._simulator is not None:
+            with self.timer.phase("simulation"):
+                events = self._simulator.step(self, commander_controls, adversary_controls)
+        else:
+            events = self._simulate_torch(commander_controls, adversary_controls)
+        with self.timer.phase("bookkeeping"):
+            return self._score(events)
+
+    def _simulate_torch(
+        self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor
+    ) -> dict[str, torch.Tensor]:
+        """Roll out, resolve contacts and leaks, move units, remove the out-of-map."""
+        cfg, timer = self.config, self.timer
+        commander, adversary = self.sides["commander"], self.sides["adversary"]
         with timer.phase("dynamics"):
-            commander_path = rollout(self.commander_state, commander_controls, cfg.dynamics)
-            adversary_path = rollout(self.adversary_state, adversary_controls, cfg.dynamics)
+            commander_path = rollout(commander.state, commander_controls, cfg.dynamics)
+            adversary_path = rollout(adversary.state, adversary_controls, cfg.dynamics)
         outcome = resolve_engagement(
             adversary_path,
             commander_path,
-            self.adversary_alive,
-            self.commander_alive,
+            adversary.alive,
+            commander.alive,
             cfg.engagement,
             cfg.asset,
             self.engagement_rng,
             timer,
         )
         with timer.phase("bookkeeping"):
-            return self._finish_step(commander_path.final, adversary_path.final, outcome)
+            # Units alive at the start move on; the dead stay where they were.
+            commander.state = torch.where(
+                commander.alive[..., None], commander_path.final, commander.state
+            )
+            adversary.state = torch.where(
+                adversary.alive[..., None], adversary_path.final, adversary.state
+            )
+            commander_out = self._outside_map(commander.state) & outcome.commander_alive
+            adversary_out = self._outside_map(adversary.state) & outcome.adversary_alive
+            commander.alive = outcome.commander_alive & ~commander_out
+            adversary.alive = outcome.adversary_alive & ~adversary_out
+            return {
+                "eliminated": outcome.eliminated,
+                "superiority_kills": outcome.superiority_kills,
+                "leaked": outcome.leaked,
+                "adversary_exited": adversary_out.sum(1),
+                "commander_destroyed": outcome.commander_destroyed,
+                "commander_expended": outcome.commander_expended,
+                "commander_exited": commander_out.sum(1),
+            }
 
-    def _finish_step(
-        self,
-        commander_final: torch.Tensor,
-        adversary_final: torch.Tensor,
-        outcome: EngagementOutcome,
-    ) -> StepOutcome:
-        """Commit the step: move units, remove the out-of-map, count, reward, end episodes."""
+    def _score(self, events: dict[str, torch.Tensor]) -> StepOutcome:
+        """Count a simulated step's events, weight rewards and end episodes."""
         cfg = self.config
-        # Units alive at the start move on; the dead stay where they were.
-        self.commander_state = torch.where(
-            self.commander_alive[..., None], commander_final, self.commander_state
-        )
-        self.adversary_state = torch.where(
-            self.adversary_alive[..., None], adversary_final, self.adversary_state
-        )
-        commander_out = self._outside_map(self.commander_state) & outcome.commander_alive
-        adversary_out = self._outside_map(self.adversary_state) & outcome.adversary_alive
-        self.commander_alive = outcome.commander_alive & ~commander_out
-        self.adversary_alive = outcome.adversary_alive & ~adversary_out
         self.step_count += 1
-
-        commander_exited = commander_out.sum(1)
-        counters = {
-            "eliminated": outcome.eliminated,
-            "superiority_kills": outcome.superiority_kills,
-            "leaked": outcome.leaked,
-            "adversary_exited": adversary_out.sum(1),
-            "commander_destroyed": outcome.commander_destroyed,
-            "commander_expended": outcome.commander_expended,
-            "commander_exited": commander_exited,
-            "lost": outcome.commander_destroyed + outcome.commander_expended + commander_exited,
-        }
-        for key, value in counters.items():
-            self.episode_totals[key] += value
-        commander_alive_count = self.commander_alive.sum(1)
-        adversary_alive_count = self.adversary_alive.sum(1)
+        counters = dict(events)
+        destroyed, expended = events["commander_destroyed"], events["commander_expended"]
+        counters["lost"] = destroyed + expended + events["commander_exited"]
+        for key in COUNTER_KEYS:
+            self.episode_totals[key] += counters[key]
+        commander_alive_count = self.sides["commander"].alive.sum(1)
+        adversary_alive_count = self.sides["adversary"].alive.sum(1)
         counters["commander_alive"] = commander_alive_count
         counters["adversary_alive"] = adversary_alive_count
 
@@ -398,9 +442,10 @@ class SwarmEngagement:
         if env_ids is not None and self.last_observations:
             only = self._env_ids(env_ids)
         time_left = 1.0 - (self.step_count.float() / self.config.max_cycles).clamp(0.0, 1.0)
+        commander, adversary = self.sides["commander"], self.sides["adversary"]
         self.last_observations = self.observer.observe(
-            (self.commander_state, self.commander_alive),
-            (self.adversary_state, self.adversary_alive),
+            (commander.state, commander.alive),
+            (adversary.state, adversary.alive),
             time_left,
             only=only,
         )
@@ -409,12 +454,8 @@ class SwarmEngagement:
     def decode(self, side: str, action: torch.Tensor) -> DecodedAction:
         """Turn one side's (B, 1+4G) action into per-unit controls (see `control`)."""
         action = check_action(side, action, self.num_envs, self.action_size)
-        state, alive, rng = (
-            (self.commander_state, self.commander_alive, self.commander_rng)
-            if side == "commander"
-            else (self.adversary_state, self.adversary_alive, self.adversary_rng)
-        )
-        return self.group_controller.decode(action, state, alive, rng, side=side)
+        units = self.sides[side]
+        return self.group_controller.decode(action, units.state, units.alive, units.rng, side=side)
 
     def step(
         self,
@@ -456,8 +497,7 @@ class SwarmEngagement:
 
     def zero_controls(self, side: str = "commander") -> torch.Tensor:
         """(B, N, 2) zero controls for `side` (units keep their speed and turn rate)."""
-        units = self.num_commander_units if side == "commander" else self.num_adversary_units
-        return torch.zeros(self.num_envs, units, 2, device=self.device)
+        return torch.zeros(self.num_envs, self.sides[side].num_units, 2, device=self.device)
 
 
 __all__ = ["COUNTER_KEYS", "StepOutcome", "SwarmEngagement"]
