@@ -6,10 +6,12 @@ import argparse
 import json
 import math
 import os
+import shlex
 import shutil
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import NoReturn
 
@@ -188,14 +190,22 @@ def _play(args: argparse.Namespace) -> int:
     return 0
 
 
+def _learning_overrides(args: argparse.Namespace) -> list[str]:
+    """`--side` / `--opponent` as run config overrides."""
+    learning = [f"side={args.side}"] if args.side else []
+    if args.opponent:
+        learning.append(f"opponent={adversary_spec(args.opponent) or args.opponent}")
+    return learning
+
+
 def _train(args: argparse.Namespace) -> int:
     from swarm_marl.train import load_run_config, train
     from swarm_marl.train.config import load_saved_run_config
     from swarm_marl.train.run_folder import default_run_dir
 
-    learning = [f"side={args.side}"] if args.side else []
-    if args.opponent:
-        learning.append(f"opponent={adversary_spec(args.opponent) or args.opponent}")
+    if args.seeds is not None:
+        return _train_seeds(args)
+    learning = _learning_overrides(args)
     if args.resume:
         run_dir = Path(args.resume)
         config = load_saved_run_config(run_dir, [*args.set, *learning])
@@ -238,31 +248,264 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _eval(args: argparse.Namespace) -> int:
-    commander, _ = resolve_commander(args.checkpoint, args.seed)
-    rows = {}
-    names = [args.checkpoint] + (list(COMMANDERS) if args.baselines else [])
+def _seeds_command(args: argparse.Namespace, root: Path) -> str:
+    """The command that continues a multi-seed job in `root` (the same command)."""
+    argv = ["swarm-marl", "train", args.curriculum, "--agent", args.agent]
+    for override in args.set:
+        argv += ["--set", override]
+    if args.side:
+        argv += ["--side", args.side]
+    if args.opponent:
+        argv += ["--opponent", args.opponent]
+    return shlex.join([*argv, "--seeds", str(args.seeds), "--run-dir", str(root)])
+
+
+def _seed_mode(folder: Path, total_frames: int) -> str:
+    """What a multi-seed job does with one seed's folder: new, skip, resume or restart."""
+    from swarm_marl.train.checkpoint import load_checkpoint
+    from swarm_marl.train.run_folder import holds_a_run
+
+    if not folder.is_dir() or not holds_a_run(folder):
+        return "new"
+    if not (folder / "checkpoint.pt").is_file():
+        return "restart"  # stopped before its first checkpoint: nothing to resume
+    finished = load_checkpoint(folder)["frames"] >= total_frames
+    return "skip" if finished and (folder / "policy.pt").is_file() else "resume"
+
+
+def _train_seeds(args: argparse.Namespace) -> int:
+    """Train seeds seed..seed+N-1 one after another in `DIR/seed<k>`, then evaluate them all.
+
+    Rerunning the same command continues the job: finished seeds are skipped, an
+    interrupted one resumes from its checkpoint, the rest start (`--overwrite` starts
+    every seed over instead).
+    """
+    from swarm_marl.files import atomic_write_text
+    from swarm_marl.train import load_run_config, train
+    from swarm_marl.train.run_folder import default_run_dir
+
+    if args.resume:
+        raise ConfigError(
+            "train --seeds: --resume continues one run folder; to continue a multi-seed "
+            "job, rerun the same command with --run-dir DIR (finished seeds are skipped)"
+        )
+    overrides = [*args.set, *_learning_overrides(args)]
+    base = load_run_config(args.curriculum, args.agent, overrides)
+    seeds = [base.seed + index for index in range(args.seeds)]
+    root = (
+        Path(args.run_dir)
+        if args.run_dir
+        else default_run_dir(
+            base.curriculum.name, f"{base.agent.name}-{args.seeds}seeds", base.seed
+        )
+    )
+    command = _seeds_command(args, root)
+    console.print(
+        f"multi-seed job: {escape(str(root))}  (seeds {seeds[0]}..{seeds[-1]}, "
+        f"{base.total_frames:,} frames each); continue it with: {escape(command)}",
+        soft_wrap=True,
+    )
+    folders = {}
+    for seed in seeds:
+        config = load_run_config(args.curriculum, args.agent, [*overrides, f"seed={seed}"])
+        folder = folders[seed] = root / f"seed{seed}"
+        mode = "restart" if args.overwrite else _seed_mode(folder, config.total_frames)
+        if mode == "skip":
+            console.print(
+                f"seed {seed}: finished in {escape(str(folder))}, skipped", soft_wrap=True
+            )
+            continue
+        console.print(f"seed {seed}: {mode} in {escape(str(folder))}", soft_wrap=True)
+        result = train(
+            config, folder, resume=mode == "resume", console=console, overwrite=mode == "restart"
+        )
+        if result.interrupted:
+            console.print(
+                f"seed {seed} stopped; continue the job with: {escape(command)}", soft_wrap=True
+            )
+            return result.exit_code or 130
+    payload = _evaluate_seeds(base, folders)
+    atomic_write_text(root / "evaluation.json", json.dumps(payload, indent=2) + "\n")
+    console.print(
+        f"evaluation of all seeds: {escape(str(root / 'evaluation.json'))}", soft_wrap=True
+    )
+    return 0
+
+
+def _evaluate_seeds(base, folders: dict[int, Path]) -> dict:
+    """Every seed's policy next to the heuristic and random commanders on the last
+    stage's scenarios (its evaluation episodes and seed); prints the tables."""
+    from swarm_marl.train.evaluation import (
+        EVAL_SEED,
+        aggregate_groups,
+        baseline_episodes,
+        evaluate_episodes,
+        summarise,
+    )
+    from swarm_marl.train.policy import load_policy
+
+    stage = base.curriculum.stages[-1]
+    episodes = base.curriculum.eval_episodes
+    learner = "TD3" if base.side == "commander" else "TD3 attacker"
+    runs = {
+        f"seed{seed}": evaluate_episodes(
+            load_policy(folder, base.side)[0], stage, episodes, opponent=base.opponent
+        )
+        for seed, folder in folders.items()
+    }
+    groups = {learner: runs}
+    if base.side == "commander":
+        for name, figures in baseline_episodes(stage, episodes, opponent=base.opponent).items():
+            groups[name] = {name: figures}
+    aggregate = aggregate_groups(groups, side=base.side)
+    rows = {
+        f"{scenario}: {label}": summarise(figures, base.side)
+        for group in groups.values()
+        for label, per_scenario in group.items()
+        for scenario, figures in per_scenario.items()
+    }
+    title = f"last stage {stage.name}: {episodes} episodes, seed {EVAL_SEED}"
+    console.print(_figures_table(title, rows))
+    console.print(_aggregate_table(_aggregate_title(aggregate), aggregate))
+    return {
+        "stage": stage.name,
+        "scenarios": list(stage.scenarios),
+        "episodes": episodes,
+        "seed": EVAL_SEED,
+        "runs": {f"seed{seed}": str(folder) for seed, folder in folders.items()},
+        "results": {name: _clean(summary) for name, summary in rows.items()},
+        "aggregate": aggregate,
+    }
+
+
+RUNS_GROUP = "runs"  # the aggregate's name for the trained runs given to `eval`
+BASELINE_NAMES = (*COMMANDERS, *PER_UNIT_CONTROLLERS)
+
+
+@dataclass
+class _Entry:
+    """One thing `eval` plays: a trained run or a baseline commander."""
+
+    label: str  # its key in the results (and row in the table)
+    group: str  # RUNS_GROUP for trained runs, the baseline's name otherwise
+    commander: object
+    per_unit: bool = False
+
+
+def _eval_entries(args: argparse.Namespace) -> list[_Entry]:
+    """Resolve every RUN (and --baselines) before anything is played.
+
+    A bare baseline name is the baseline even where a file or folder of that name
+    exists; such a path is evaluated when written `./heuristic` or `checkpoint:heuristic`.
+    """
+    names = list(args.runs)
+    if args.baselines:
+        names += [name for name in COMMANDERS if name not in names]
+    seen: set[str] = set()
     for name in names:
+        if name in seen:
+            raise ConfigError(f"RUN {name!r} is given twice")
+        seen.add(name)
+    trained = [name for name in names if name not in BASELINE_NAMES]
+    entries = []
+    for name in names:
+        if name in BASELINE_NAMES:
+            if Path(name).exists():
+                note = f"note: {name} is the {name} baseline; write ./{name} for the path"
+                Console(stderr=True).print(escape(note), soft_wrap=True)
+            commander, per_unit = resolve_commander(name, args.seed)
+            entries.append(_Entry(name, name, commander, per_unit))
+        else:
+            if not Path(name.removeprefix("checkpoint:")).exists():
+                raise ConfigError(
+                    f"RUN {name!r}: no such file or folder (expected a run folder, a policy "
+                    f"or checkpoint file, or a baseline: {', '.join(BASELINE_NAMES)})"
+                )
+            label = "checkpoint" if len(trained) == 1 else name  # one run: today's key
+            entries.append(_Entry(label, RUNS_GROUP, resolve_commander(name, args.seed)[0]))
+    return entries
+
+
+def _interval_text(estimate: dict, percent: bool) -> str:
+    value, (low, high) = estimate.get("iqm", estimate.get("value")), estimate["ci"]
+    if percent:
+        return f"{100 * value:.0f}% [{100 * low:.0f}-{100 * high:.0f}]"
+    return f"{value:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def _aggregate_table(title: str, aggregate: dict) -> Table:
+    """IQM [95% CI] per group and metric, and P(return > baseline) where computed (the
+    JSON output has `lost` too)."""
+    table = Table(title=escape(title))
+    columns = ("elimination_rate", "leak_rate", "clear_rate", "return")
+    groups = aggregate["groups"]
+    improvement = next(
+        (
+            g["probability_of_improvement"]
+            for g in groups.values()
+            if "probability_of_improvement" in g
+        ),
+        None,
+    )
+    table.add_column("commander")
+    table.add_column("runs", justify="right")
+    for column in columns:
+        table.add_column(column.replace("_", " "), justify="right", no_wrap=True)
+    if improvement is not None:
+        header = f"P({improvement['metric']} > {escape(improvement['over'])})"
+        table.add_column(header, justify="right", no_wrap=True)
+    for name, group in groups.items():
+        cells = [
+            _interval_text(group["metrics"][column], column.endswith("rate")) for column in columns
+        ]
+        if improvement is not None:
+            estimate = group.get("probability_of_improvement")
+            cells.append("-" if estimate is None else _interval_text(estimate, False))
+        table.add_row(escape(name), str(group["runs"]), *cells)
+    return table
+
+
+def _aggregate_title(aggregate: dict) -> str:
+    method = aggregate["method"]
+    return (
+        f"IQM [{method['confidence']:.0%} interval] over runs, {method['episodes']} episodes "
+        f"each on {', '.join(method['scenarios'])} (stratified bootstrap)"
+    )
+
+
+def _clean(values: dict[str, float]) -> dict[str, float | None]:
+    return {key: (None if math.isnan(value) else value) for key, value in values.items()}
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from swarm_marl.train.evaluation import aggregate_groups
+
+    entries = _eval_entries(args)
+    figures = {}
+    for entry in entries:  # each on a fresh engine with the same seed: the same episodes
         engine = _engine(args, args.episodes)
-        policy = commander if name == args.checkpoint else COMMANDERS[name](seed=args.seed)
-        label = "checkpoint" if name == args.checkpoint else name
-        rows[label] = play_episodes(engine, policy).summary()
+        figures[entry.label] = play_episodes(engine, entry.commander, per_unit=entry.per_unit)
+    rows = {label: episode_figures.summary() for label, episode_figures in figures.items()}
+    groups: dict[str, dict] = {}
+    for entry in entries:
+        groups.setdefault(entry.group, {})[entry.label] = {args.scenario: figures[entry.label]}
+    aggregate = aggregate_groups(groups)
+    several = len(groups.get(RUNS_GROUP, {})) > 1
     if args.json:
-        clean = {
-            name: {k: (None if math.isnan(v) else v) for k, v in summary.items()}
-            for name, summary in rows.items()
-        }
         payload = {
             "scenario": args.scenario,
             "episodes": args.episodes,
             "seed": args.seed,
-            "results": clean,
+            "results": {name: _clean(summary) for name, summary in rows.items()},
+            "aggregate": aggregate,
         }
         sys.stdout.write(json.dumps(payload, indent=2) + "\n")
-    else:
-        console.print(
-            _figures_table(f"{args.scenario}: {args.episodes} episodes, seed {args.seed}", rows)
-        )
+        return 0
+    console.print(
+        _figures_table(f"{args.scenario}: {args.episodes} episodes, seed {args.seed}", rows)
+    )
+    if several:
+        console.print(_aggregate_table(_aggregate_title(aggregate), aggregate))
     return 0
 
 
@@ -546,10 +789,28 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="start over in a --run-dir that already holds a run (deletes its files)",
     )
+    train.add_argument(
+        "--seeds",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="train seeds seed..seed+N-1 one after another (in --run-dir DIR: DIR/seed<k>), "
+        "then evaluate them all next to the baselines; rerun the same command to continue",
+    )
     train.set_defaults(func=_train)
 
-    evaluate = sub.add_parser("eval", help="evaluate a checkpoint (deterministic policy)")
-    evaluate.add_argument("checkpoint", help="checkpoint file or run folder")
+    evaluate = sub.add_parser(
+        "eval",
+        help="evaluate runs (deterministic policies) or baselines on the same episodes",
+    )
+    evaluate.add_argument(
+        "runs",
+        nargs="+",
+        metavar="RUN",
+        help="run folder, policy or checkpoint file, or a baseline (heuristic, random, "
+        "pursuit, idle; a bare baseline name wins over a path of that name: write "
+        "./heuristic for the path); several runs get IQM and bootstrap intervals",
+    )
     evaluate.add_argument("--scenario", default="paper_s1")
     evaluate.add_argument("--episodes", type=positive_int, default=32)
     evaluate.add_argument("--adversary", default=None, help="strategy name (default: scenario's)")

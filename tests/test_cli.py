@@ -126,7 +126,7 @@ def test_bad_arguments_are_one_line_with_exit_code_2(argv, message, capsys):
         (["eval", "heuristic", "--adversary", "external"], "adversary: 'external' needs"),
         (["render", "heuristic", "--out", "x.gif", "--adversary", "external"], "'external'"),
         (["play", "--commander", "nobody"], "commander: 'nobody' is neither one of heuristic"),
-        (["eval", "nobody"], "commander: 'nobody' is neither one of heuristic"),
+        (["eval", "nobody"], "RUN 'nobody': no such file or folder (expected a run folder"),
         (["render", "nobody", "--out", "x.gif"], "commander: 'nobody' is neither"),
         (["bench", "engine", "--scenario", "nope", "--sizes", "1"], "unknown scenario 'nope'"),
         (["eval", "heuristic", "--scenario", "nope"], "unknown scenario 'nope'"),
