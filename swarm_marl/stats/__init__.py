@@ -1,8 +1,10 @@
-"""Swarm statistics: batched GMM (observations) and k-means (groups), torch and sklearn.
+"""Swarm statistics: batched GMM (observations) and k-means (groups): torch, numba, sklearn.
 
 `fit_gmm(points, mask=None, n_components=3, ...)` and `kmeans(points, k, mask=None, ...)`
-work on `(B, N, 2)` batches in torch; `fit_gmm_sklearn` / `kmeans_sklearn` have the same
-interface and are the reference. `get_backend("torch" | "sklearn")` picks a pair.
+work on `(B, N, 2)` batches in torch; `fit_gmm_numba` / `kmeans_numba` compute the same
+with compiled per-environment CPU kernels; `fit_gmm_sklearn` / `kmeans_sklearn` have the
+same interface and are the reference. `get_backend("torch" | "numba" | "sklearn")` picks
+a pair.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import Any
 
 from swarm_marl.stats.clustering import KMeansResult, kmeans, kmeans_plus_plus
 from swarm_marl.stats.mixture import GaussianMixtureFit, fit_gmm
+from swarm_marl.stats.numba_backend import fit_gmm_numba, kmeans_numba
 from swarm_marl.stats.reference import fit_gmm_sklearn, kmeans_sklearn
 
 
@@ -24,6 +27,7 @@ class StatsBackend:
 
 BACKENDS = {
     "torch": StatsBackend("torch", fit_gmm, kmeans),
+    "numba": StatsBackend("numba", fit_gmm_numba, kmeans_numba),
     "sklearn": StatsBackend("sklearn", fit_gmm_sklearn, kmeans_sklearn),
 }
 
@@ -41,9 +45,11 @@ __all__ = [
     "KMeansResult",
     "StatsBackend",
     "fit_gmm",
+    "fit_gmm_numba",
     "fit_gmm_sklearn",
     "get_backend",
     "kmeans",
+    "kmeans_numba",
     "kmeans_plus_plus",
     "kmeans_sklearn",
 ]
