@@ -1,11 +1,22 @@
-"""Batched torch GMM and k-means against scikit-learn on random multi-blob swarms."""
+"""Batched GMM and k-means (torch and numba backends) against scikit-learn on random
+multi-blob swarms."""
 
 import numpy as np
 import pytest
 import torch
 
 from swarm_marl.bench import random_blob_swarms
-from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
+from swarm_marl.stats import (
+    fit_gmm,
+    fit_gmm_numba,
+    fit_gmm_sklearn,
+    kmeans,
+    kmeans_numba,
+    kmeans_sklearn,
+)
+
+FITS = pytest.mark.parametrize("fit_gmm", [fit_gmm, fit_gmm_numba], ids=["torch", "numba"])
+CLUSTERINGS = pytest.mark.parametrize("kmeans", [kmeans, kmeans_numba], ids=["torch", "numba"])
 
 
 def random_swarms(count=120, points=100, seed=0):
@@ -17,7 +28,8 @@ def swarms():
     return random_swarms()
 
 
-def test_gmm_log_likelihood_matches_sklearn_in_the_median(swarms):
+@FITS
+def test_gmm_log_likelihood_matches_sklearn_in_the_median(swarms, fit_gmm):
     ours = fit_gmm(swarms.float(), seed=1).mean_log_likelihood.double()
     reference = fit_gmm_sklearn(swarms, seed=1).mean_log_likelihood
     # reference check of our own scoring: sklearn's score_samples on our parameters
@@ -26,7 +38,8 @@ def test_gmm_log_likelihood_matches_sklearn_in_the_median(swarms):
     assert np.isfinite(gap).all()
 
 
-def test_our_reported_log_likelihood_is_the_sklearn_score_of_our_parameters(swarms):
+@FITS
+def test_our_reported_log_likelihood_is_the_sklearn_score_of_our_parameters(swarms, fit_gmm):
     from sklearn.mixture import GaussianMixture
 
     fit = fit_gmm(swarms[:10].double(), seed=0)
@@ -40,7 +53,8 @@ def test_our_reported_log_likelihood_is_the_sklearn_score_of_our_parameters(swar
         assert fit.mean_log_likelihood[env].item() == pytest.approx(expected, abs=1e-6)
 
 
-def test_kmeans_inertia_matches_sklearn_in_the_median(swarms):
+@CLUSTERINGS
+def test_kmeans_inertia_matches_sklearn_in_the_median(swarms, kmeans):
     for k in (2, 3, 5):
         ours = kmeans(swarms.float(), k, seed=2).inertia.double()
         reference = kmeans_sklearn(swarms, k, seed=2).inertia
@@ -48,13 +62,15 @@ def test_kmeans_inertia_matches_sklearn_in_the_median(swarms):
         assert np.median(ratio) <= 1.02, f"k={k}: median inertia ratio {np.median(ratio):.4f}"
 
 
-def test_kmeans_inertia_is_what_the_labels_and_centroids_say(swarms):
+@CLUSTERINGS
+def test_kmeans_inertia_is_what_the_labels_and_centroids_say(swarms, kmeans):
     result = kmeans(swarms.double(), 3, seed=0)
     centres = torch.gather(result.centroids, 1, result.labels[..., None].expand(-1, -1, 2))
     torch.testing.assert_close(result.inertia, ((swarms - centres) ** 2).sum((1, 2)))
 
 
-def test_per_environment_k(swarms):
+@CLUSTERINGS
+def test_per_environment_k(swarms, kmeans):
     k = torch.tensor([1, 2, 3, 4, 5] * 24)
     result = kmeans(swarms.float(), k, seed=0)
     assert (result.labels < k[:, None]).all()

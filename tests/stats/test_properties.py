@@ -4,10 +4,24 @@ import pytest
 import torch
 
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
+from swarm_marl.stats import (
+    fit_gmm,
+    fit_gmm_numba,
+    fit_gmm_sklearn,
+    get_backend,
+    kmeans,
+    kmeans_numba,
+    kmeans_sklearn,
+)
 from tests.stats.test_against_sklearn import random_swarms
 
 SWARMS = random_swarms(count=16, seed=5).float()
+# the batched backends: the tests below that call `fit_gmm` / `kmeans` run on each
+BATCHED = pytest.mark.parametrize(
+    ("fit_gmm", "kmeans"),
+    [(get_backend(name).fit_gmm, get_backend(name).kmeans) for name in ("torch", "numba")],
+    ids=["torch", "numba"],
+)
 
 
 def with_dead(points, dead=20):
@@ -20,18 +34,19 @@ def test_masked_units_have_no_influence():
     mask = with_dead(SWARMS)
     moved = SWARMS.clone()
     moved[:, -20:] = torch.randn(16, 20, 2) * 1e4 + 5e4  # dead units far away
-    for fit in (fit_gmm, fit_gmm_sklearn):
+    for fit in (fit_gmm, fit_gmm_numba, fit_gmm_sklearn):
         a, b = fit(SWARMS, mask, seed=3), fit(moved, mask, seed=3)
         torch.testing.assert_close(a.means, b.means, atol=1e-4, rtol=0)
         torch.testing.assert_close(a.covariances, b.covariances, atol=1e-4, rtol=0)
         torch.testing.assert_close(a.mean_log_likelihood, b.mean_log_likelihood, atol=1e-4, rtol=0)
-    for cluster in (kmeans, kmeans_sklearn):
+    for cluster in (kmeans, kmeans_numba, kmeans_sklearn):
         a, b = cluster(SWARMS, 3, mask, seed=3), cluster(moved, 3, mask, seed=3)
         torch.testing.assert_close(a.centroids, b.centroids, atol=1e-4, rtol=0)
         assert torch.equal(a.labels[mask], b.labels[mask])
 
 
-def test_results_do_not_depend_on_unit_order():
+@BATCHED
+def test_results_do_not_depend_on_unit_order(fit_gmm, kmeans):
     perm = torch.randperm(SWARMS.shape[1], generator=torch.Generator().manual_seed(0))
     a, b = fit_gmm(SWARMS, seed=4), fit_gmm(SWARMS[:, perm], seed=4)
     torch.testing.assert_close(a.means, b.means, atol=1e-5, rtol=0)
@@ -41,7 +56,8 @@ def test_results_do_not_depend_on_unit_order():
     assert torch.equal(c.labels[:, perm], d.labels)
 
 
-def test_components_come_in_canonical_order():
+@BATCHED
+def test_components_come_in_canonical_order(fit_gmm, kmeans):
     fit = fit_gmm(SWARMS, seed=0)
     enabled = fit.weights > 0
     x = torch.where(enabled, fit.means[..., 0], torch.inf)
@@ -62,7 +78,9 @@ def degenerate_batch():
     return points, mask
 
 
-@pytest.mark.parametrize("fit", [fit_gmm, fit_gmm_sklearn], ids=["torch", "sklearn"])
+@pytest.mark.parametrize(
+    "fit", [fit_gmm, fit_gmm_numba, fit_gmm_sklearn], ids=["torch", "numba", "sklearn"]
+)
 def test_degenerate_swarms_have_the_documented_finite_encoding(fit):
     points, mask = degenerate_batch()
     reg = 1e-4
@@ -83,7 +101,9 @@ def test_degenerate_swarms_have_the_documented_finite_encoding(fit):
     assert (det > 0).all()
 
 
-@pytest.mark.parametrize("cluster", [kmeans, kmeans_sklearn], ids=["torch", "sklearn"])
+@pytest.mark.parametrize(
+    "cluster", [kmeans, kmeans_numba, kmeans_sklearn], ids=["torch", "numba", "sklearn"]
+)
 def test_degenerate_swarms_cluster_finitely(cluster):
     points, mask = degenerate_batch()
     result = cluster(points, 3, mask, seed=0)
@@ -92,7 +112,8 @@ def test_degenerate_swarms_cluster_finitely(cluster):
     assert result.inertia[3] == pytest.approx(0.0, abs=1e-6)
 
 
-def test_same_seed_same_fit_other_seed_can_differ():
+@BATCHED
+def test_same_seed_same_fit_other_seed_can_differ(fit_gmm, kmeans):
     a, b = fit_gmm(SWARMS, seed=9), fit_gmm(SWARMS, seed=9)
     assert torch.equal(a.means, b.means)
     c, d = kmeans(SWARMS, 5, seed=1), kmeans(SWARMS, 5, seed=1)
@@ -101,7 +122,8 @@ def test_same_seed_same_fit_other_seed_can_differ():
     assert any(not torch.equal(c.centroids, o) for o in others)
 
 
-def test_batch_entries_are_independent():
+@BATCHED
+def test_batch_entries_are_independent(fit_gmm, kmeans):
     alone = fit_gmm(SWARMS[3:4], seed=0)
     together = fit_gmm(SWARMS, seed=0)
     # env 3 inside a batch uses stream 3; alone it is stream 0 - compare the fitted quality
@@ -110,7 +132,8 @@ def test_batch_entries_are_independent():
     )
 
 
-def test_warm_start_converges_fast_to_the_same_fit():
+@BATCHED
+def test_warm_start_converges_fast_to_the_same_fit(fit_gmm, kmeans):
     cold = fit_gmm(SWARMS, seed=0)
     warm = fit_gmm(SWARMS, init=cold)
     assert warm.n_iter <= 3
@@ -119,7 +142,8 @@ def test_warm_start_converges_fast_to_the_same_fit():
     )
 
 
-def test_warm_start_from_responsibilities_follows_moving_blobs():
+@BATCHED
+def test_warm_start_from_responsibilities_follows_moving_blobs(fit_gmm, kmeans):
     """Units move with their blob: carried responsibilities track them, stale parameters lag."""
     cold = fit_gmm(SWARMS, seed=0)
     blob = cold.responsibilities.argmax(-1)
@@ -136,7 +160,8 @@ def test_warm_start_from_responsibilities_follows_moving_blobs():
         fit_gmm(moved, init_responsibilities=cold.responsibilities[:, :, :2])
 
 
-def test_kmeans_warm_start():
+@BATCHED
+def test_kmeans_warm_start(fit_gmm, kmeans):
     cold = kmeans(SWARMS, 3, seed=0)
     warm = kmeans(SWARMS, 3, init=cold.centroids)
     assert warm.n_iter <= 3
@@ -145,7 +170,9 @@ def test_kmeans_warm_start():
     torch.testing.assert_close(warm.inertia, cold.inertia, rtol=0.02, atol=1e-4)
 
 
-@pytest.mark.parametrize("backend", [kmeans, kmeans_sklearn], ids=["torch", "sklearn"])
+@pytest.mark.parametrize(
+    "backend", [kmeans, kmeans_numba, kmeans_sklearn], ids=["torch", "numba", "sklearn"]
+)
 def test_kmeans_mixes_warm_and_cold_starts(backend):
     swarms = SWARMS[:6]
     previous = kmeans(swarms, 3, seed=0).centroids
@@ -161,23 +188,36 @@ def test_kmeans_mixes_warm_and_cold_starts(backend):
     torch.testing.assert_close(mixed.centroids[cold], fresh.centroids)
 
 
+@BATCHED
 @pytest.mark.parametrize(
     ("call", "message"),
     [
-        (lambda: fit_gmm(torch.zeros(2, 5, 3)), r"points must be \(B, N, 2\)"),
-        (lambda: fit_gmm(torch.zeros(2, 5, 2), torch.ones(2, 4, dtype=torch.bool)), "mask must"),
-        (lambda: fit_gmm(torch.zeros(2, 5, 2), n_components=0), "n_components must be >= 1"),
-        (lambda: kmeans(torch.zeros(2, 5, 2), 0), "k must be >= 1"),
-        (lambda: kmeans(torch.zeros(5, 2), 2), r"points must be \(B, N, D\)"),
-        (lambda: kmeans(torch.zeros(2, 5, 2), 2, init=torch.zeros(2, 3, 2)), "init must have"),
+        (lambda fit_gmm, kmeans: fit_gmm(torch.zeros(2, 5, 3)), r"points must be \(B, N, 2\)"),
+        (
+            lambda fit_gmm, kmeans: fit_gmm(
+                torch.zeros(2, 5, 2), torch.ones(2, 4, dtype=torch.bool)
+            ),
+            "mask must",
+        ),
+        (
+            lambda fit_gmm, kmeans: fit_gmm(torch.zeros(2, 5, 2), n_components=0),
+            "n_components must be >= 1",
+        ),
+        (lambda fit_gmm, kmeans: kmeans(torch.zeros(2, 5, 2), 0), "k must be >= 1"),
+        (lambda fit_gmm, kmeans: kmeans(torch.zeros(5, 2), 2), r"points must be \(B, N, D\)"),
+        (
+            lambda fit_gmm, kmeans: kmeans(torch.zeros(2, 5, 2), 2, init=torch.zeros(2, 3, 2)),
+            "init must have",
+        ),
     ],
 )
-def test_bad_input_is_rejected_clearly(call, message):
+def test_bad_input_is_rejected_clearly(call, message, fit_gmm, kmeans):
     with pytest.raises(ValueError, match=message):
-        call()
+        call(fit_gmm, kmeans)
 
 
-def test_responsibilities_have_no_subnormals_and_empty_components_get_exact_zeros():
+@BATCHED
+def test_responsibilities_have_no_subnormals_and_empty_components_get_exact_zeros(fit_gmm, kmeans):
     """Underflowing exp must give exact zeros, not subnormals (30-60x slower arithmetic)."""
     from swarm_marl.stats.mixture import GaussianMixtureFit, responsibilities
 
