@@ -795,7 +795,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         metavar="N",
         help="train seeds seed..seed+N-1 one after another (in --run-dir DIR: DIR/seed<k>), "
-        "then evaluate them all next to the baselines; rerun the same command to continue",
+        "then evaluate them all next to the baselines; rerun the same command to continue "
+        "(finished seeds are skipped, a stopped one resumes; with --overwrite all start over)",
     )
     train.set_defaults(func=_train)
 
@@ -817,7 +818,12 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--seed", type=seed_int, default=12_345)
     evaluate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     evaluate.add_argument("--baselines", action="store_true", help="also heuristic and random")
-    evaluate.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    evaluate.add_argument(
+        "--json",
+        action="store_true",
+        help="print JSON instead of the tables: `results` per run, and `aggregate` (IQM, "
+        "intervals and P(return > heuristic) per group)",
+    )
     evaluate.set_defaults(func=_eval)
 
     render = sub.add_parser("render", help="write an episode of a checkpoint as GIF/MP4")
