@@ -318,6 +318,8 @@ def kmeans_env(
         for j in range(k):
             for d in range(dim):
                 centroids[j, d] = init[j, d] - centre[d]  # in the points' dtype, as torch
+    elif count == 0:  # torch seeds on the (zeroed) point 0; none may exist here
+        centroids[:] = 0.0
     else:
         point_u = np.empty(num_points, np.float32)
         point_uniforms(points, point_u)
