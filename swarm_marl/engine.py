@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from swarm_marl.adversaries import AttackStrategy, EngagementView
@@ -266,6 +267,7 @@ class SwarmEngagement:
             time=self.time,
             group_id=self.adversary_spawn.group_id,
             limits=self.config.dynamics,
+            backend=self.backend,
         )
 
     def _env_ids(self, env_ids: torch.Tensor | Sequence[int] | None) -> torch.Tensor:
@@ -327,9 +329,11 @@ class SwarmEngagement:
             raise ValueError(
                 f"{name} must have shape {expected} (B, N, [u_v, u_ω]), got {tuple(controls.shape)}"
             )
-        if not torch.isfinite(controls).all():
+        controls = controls.to(device=self.device, dtype=torch.float32)
+        finite = np.isfinite(controls.numpy()).all() if self.device.type == "cpu" else None
+        if not (finite if finite is not None else bool(torch.isfinite(controls).all())):
             raise ValueError(f"{name} contains NaN or inf")
-        return controls.to(device=self.device, dtype=torch.float32)
+        return controls
 
     def step_controls(
         self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor | None = None
@@ -348,7 +352,12 @@ class SwarmEngagement:
         adversary_controls = self._check_controls(
             "adversary_controls", adversary_controls, self.num_adversary_units
         )
+        return self._advance(commander_controls, adversary_controls)
 
+    def _advance(
+        self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor
+    ) -> StepOutcome:
+        """`step_controls` on controls known to be valid (B, N, 2) float32 tensors."""
         if self._simulator is not None:
             with self.timer.phase("simulation"):
                 events = self._simulator.step(self, commander_controls, adversary_controls)
@@ -398,31 +407,39 @@ class SwarmEngagement:
                 "commander_exited": commander_out.sum(1),
             }
 
-    def _score(self, events: dict[str, torch.Tensor]) -> StepOutcome:
-        """Count a simulated step's events, weight rewards and end episodes."""
+    def _score(self, events: dict[str, Any]) -> StepOutcome:
+        """Count a simulated step's events, weight rewards and end episodes.
+
+        `events` are (B,) torch tensors (torch backend) or numpy arrays (numba backend,
+        whose bookkeeping then runs on numpy views of the engine's CPU tensors: a
+        tenth of the per-op cost of torch at small B).
+        """
         cfg = self.config
-        self.step_count += 1
+        view = (lambda t: t.numpy()) if self._simulator is not None else (lambda t: t)
+        step_count = view(self.step_count)
+        step_count += 1
         counters = dict(events)
         destroyed, expended = events["commander_destroyed"], events["commander_expended"]
         counters["lost"] = destroyed + expended + events["commander_exited"]
         for key in COUNTER_KEYS:
-            self.episode_totals[key] += counters[key]
-        commander_alive_count = self.sides["commander"].alive.sum(1)
-        adversary_alive_count = self.sides["adversary"].alive.sum(1)
-        counters["commander_alive"] = commander_alive_count
-        counters["adversary_alive"] = adversary_alive_count
+            total = view(self.episode_totals[key])
+            total += counters[key]
+        counters["commander_alive"] = view(self.sides["commander"].alive).sum(1)
+        counters["adversary_alive"] = view(self.sides["adversary"].alive).sum(1)
 
         terms = commander_reward_terms(counters, cfg.reward)
-        reward = torch.stack(list(terms.values())).sum(0)
-        terminated = (adversary_alive_count == 0) | (commander_alive_count == 0)
-        truncated = (self.step_count >= cfg.max_cycles) & ~terminated
+        reward = sum(terms.values())
+        terminated = (counters["adversary_alive"] == 0) | (counters["commander_alive"] == 0)
+        truncated = (step_count >= cfg.max_cycles) & ~terminated
+        adversary = adversary_reward(counters, reward, cfg.adversary_reward)
+        tensor = torch.as_tensor  # no copy for numpy arrays and tensors
         return StepOutcome(
-            reward=reward,
-            adversary_reward=adversary_reward(counters, reward, cfg.adversary_reward),
-            reward_terms=terms,
-            terminated=terminated,
-            truncated=truncated,
-            counters=counters,
+            reward=tensor(reward),
+            adversary_reward=tensor(adversary),
+            reward_terms={key: tensor(value) for key, value in terms.items()},
+            terminated=tensor(terminated),
+            truncated=tensor(truncated),
+            counters={key: tensor(value) for key, value in counters.items()},
         )
 
     # ------------------------------------------------------------------ high level
@@ -453,7 +470,11 @@ class SwarmEngagement:
 
     def decode(self, side: str, action: torch.Tensor) -> DecodedAction:
         """Turn one side's (B, 1+4G) action into per-unit controls (see `control`)."""
-        action = check_action(side, action, self.num_envs, self.action_size)
+        return self._decode_checked(
+            side, check_action(side, action, self.num_envs, self.action_size)
+        )
+
+    def _decode_checked(self, side: str, action: torch.Tensor) -> DecodedAction:
         units = self.sides[side]
         return self.group_controller.decode(action, units.state, units.alive, units.rng, side=side)
 
@@ -470,21 +491,29 @@ class SwarmEngagement:
         anything changes.
         """
         given = {"commander": commander_action, "adversary": adversary_action}
+        checked: dict[str, torch.Tensor] = {}
         for side in self.external_sides:
             if given[side] is None:
                 raise ValueError(f"{side} is external: pass {side}_action to step")
-            check_action(side, given[side], self.num_envs, self.action_size)
+            checked[side] = check_action(side, given[side], self.num_envs, self.action_size)
         decoded: dict[str, DecodedAction] = {}
         controls: dict[str, torch.Tensor] = {}
-        for side in self.external_sides:
-            decoded[side] = self.decode(side, given[side])
+        for side, action in checked.items():
+            decoded[side] = self._decode_checked(side, action)
             controls[side] = decoded[side].controls
         for side, driver in self.drivers.items():
-            if driver is not None:
-                controls[side], side_decoded = driver.step(self)
-                if side_decoded is not None:
-                    decoded[side] = side_decoded
-        outcome = self.step_controls(controls["commander"], controls["adversary"])
+            if driver is None:
+                continue
+            controls[side], side_decoded = driver.step(self)
+            if side_decoded is not None:
+                decoded[side] = side_decoded
+            if side_decoded is None or isinstance(driver, PoolDriver):
+                # scripted (user-written) strategies' controls; decoded ones are valid
+                name = f"{side} controls from {driver.spec}"
+                controls[side] = self._check_controls(
+                    name, controls[side], self.sides[side].num_units
+                )
+        outcome = self._advance(controls["commander"], controls["adversary"])
         with self.timer.phase("observation"):
             outcome.observations = self.observe()
         outcome.decoded = decoded

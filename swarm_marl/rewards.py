@@ -2,37 +2,42 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+import numpy as np
 import torch
 
 from swarm_marl.config import AdversaryRewardConfig, RewardConfig
 
 
-def commander_reward_terms(
-    counters: dict[str, torch.Tensor], weights: RewardConfig
-) -> dict[str, torch.Tensor]:
-    """Weighted (B,) float terms; their sum is the commander's reward.
+def _as_float(counts: Any) -> Any:
+    """float32 copy of a (B,) count tensor or numpy array (same kind back)."""
+    return counts.astype(np.float32) if isinstance(counts, np.ndarray) else counts.to(torch.float32)
 
-    Reward-1 = `elimination` (+ `time`, `leak`); Reward-2 adds `superiority`.
+
+def commander_reward_terms(counters: dict[str, Any], weights: RewardConfig) -> dict[str, Any]:
+    """Weighted (B,) float32 terms; their sum is the commander's reward.
+
+    Reward-1 = `elimination` (+ `time`, `leak`); Reward-2 adds `superiority`. Counters
+    are torch tensors or numpy arrays; the terms are of the same kind.
     """
-    count = {key: value.to(torch.float32) for key, value in counters.items()}
+    count = {key: _as_float(value) for key, value in counters.items()}
     return {
         "elimination": weights.elimination * count["eliminated"],
         "superiority": weights.superiority * count["superiority_kills"],
         "leak": weights.leak * count["leaked"],
         "lost": weights.lost * count["lost"],
-        "time": torch.full_like(count["eliminated"], weights.time),
+        "time": count["eliminated"] * 0.0 + weights.time,
     }
 
 
 def adversary_reward(
-    counters: dict[str, torch.Tensor],
-    commander_reward: torch.Tensor,
-    weights: AdversaryRewardConfig,
-) -> torch.Tensor:
+    counters: dict[str, Any], commander_reward: Any, weights: AdversaryRewardConfig
+) -> Any:
     """(B,) reward of a learned adversary: `-commander_reward` when zero-sum."""
     if weights.mode == "zero_sum":
         return -commander_reward
-    count = {key: value.to(torch.float32) for key, value in counters.items()}
+    count = {key: _as_float(value) for key, value in counters.items()}
     return (
         weights.leak * count["leaked"]
         + weights.eliminated * count["eliminated"]

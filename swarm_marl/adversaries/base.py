@@ -51,6 +51,7 @@ class EngagementView:
     time: torch.Tensor  # (B,) seconds since the episode began
     group_id: torch.Tensor  # (Na,) spawn group of each adversary unit
     limits: DynamicsConfig
+    backend: str = "torch"  # the engine's backend; built-ins may use its kernels
 
     def heading_to_asset(self) -> torch.Tensor:
         """(B, Na) heading from each unit to the asset."""
