@@ -351,6 +351,7 @@ def _kmeans_serial(
     inertia_out,
     n_iter_out,
 ):
+    """`kmeans_env` over the environments in turn."""
     for b in range(points.shape[0]):
         n_iter, inertia = kmeans_env(
             points[b],
@@ -385,6 +386,7 @@ def _kmeans_parallel(
     inertia_out,
     n_iter_out,
 ):
+    """`kmeans_env` over the environments, spread over numba's threads."""
     for b in prange(points.shape[0]):
         n_iter, inertia = kmeans_env(
             points[b],
@@ -704,6 +706,7 @@ def _fit_gmm_serial(
     resp_out,
     n_iter_out,
 ):
+    """`fit_gmm_env` over the environments in turn."""
     for b in range(points.shape[0]):
         max_iter = max_iter_cold if start[b] == START_COLD else max_iter_warm
         n_iter, mean_ll, converged = fit_gmm_env(
@@ -748,6 +751,7 @@ def _fit_gmm_parallel(
     resp_out,
     n_iter_out,
 ):
+    """`fit_gmm_env` over the environments, spread over numba's threads."""
     for b in prange(points.shape[0]):
         max_iter = max_iter_cold if start[b] == START_COLD else max_iter_warm
         n_iter, mean_ll, converged = fit_gmm_env(
