@@ -23,8 +23,10 @@ from swarm_marl.kernels import stats as kernels
 from swarm_marl.stats.clustering import KMeansResult, as_cluster_counts, as_point_mask
 from swarm_marl.stats.mixture import GaussianMixtureFit
 
-PARALLEL_MIN_ENVS = 8
-"""From this batch size on, environments are spread over numba's threads."""
+PARALLEL_MIN_ENVS = 32
+"""From this batch size on, environments are spread over numba's threads. Below it the
+serial driver wins on a busy machine (2 shared cores: B = 16 took 0.5 ms serial, 7-12 ms
+parallel, waiting on a descheduled thread; B = 64 0.9 ms parallel, 1.8 ms serial)."""
 
 
 def _compute_dtype(points: torch.Tensor) -> torch.dtype:

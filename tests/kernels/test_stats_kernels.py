@@ -295,13 +295,13 @@ def test_degenerate_swarms_follow_the_documented_encoding():
 def test_environments_are_independent_of_the_rest_of_the_batch():
     """Env b's fit depends only on its data and its stream: alone (serial driver), in a
     reordered sub-batch or in the full batch (parallel driver), bit for bit."""
-    points, mask = blob_swarms(24)
-    full_gmm = fit_gmm_numba(points, mask, rng=BatchRandom(24, seed=6))
-    full_km = kmeans_numba(points, torch.arange(24) % 4 + 1, mask, rng=BatchRandom(24, seed=6))
-    for ids in (torch.tensor([5]), torch.tensor([20, 3, 11, 7, 1, 0, 23, 9, 14])):
-        gmm = fit_gmm_numba(points[ids], mask[ids], rng=BatchRandom(24, seed=6).subset(ids))
+    points, mask = blob_swarms(40)
+    full_gmm = fit_gmm_numba(points, mask, rng=BatchRandom(40, seed=6))
+    full_km = kmeans_numba(points, torch.arange(40) % 4 + 1, mask, rng=BatchRandom(40, seed=6))
+    for ids in (torch.tensor([5]), torch.tensor([20, 3, 11, 37, 1, 0, 23, 9, 14])):
+        gmm = fit_gmm_numba(points[ids], mask[ids], rng=BatchRandom(40, seed=6).subset(ids))
         km = kmeans_numba(
-            points[ids], ids % 4 + 1, mask[ids], rng=BatchRandom(24, seed=6).subset(ids)
+            points[ids], ids % 4 + 1, mask[ids], rng=BatchRandom(40, seed=6).subset(ids)
         )
         for name in ("weights", "means", "covariances", "mean_log_likelihood", "converged"):
             assert torch.equal(getattr(gmm, name), getattr(full_gmm, name)[ids]), name
