@@ -18,10 +18,38 @@ from swarm_marl.config.loading import (
     read_yaml,
     validate_config,
 )
-from swarm_marl.config.schema import Name, PositiveInt, Probability, Section, safe_name
+from swarm_marl.config.schema import (
+    Name,
+    PositiveFloat,
+    PositiveInt,
+    Probability,
+    Section,
+    safe_name,
+)
 from swarm_marl.paths import resolve_config_path
+from swarm_marl.train.config import RayConfig
 
 ALL_STRATEGIES = "all"
+
+
+class JobsRayConfig(RayConfig):
+    """The Ray cluster of `executor: ray` and what each job reserves there."""
+
+    best_response_cpus: PositiveFloat = 1.0
+    """CPUs a best-response (training) task reserves; its torch threads follow."""
+    payoff_cpus: PositiveFloat = 1.0
+    """CPUs a payoff-entry task reserves."""
+    max_retries: Annotated[int, Field(ge=0)] = 3
+    """Times a task whose worker died (process or node) is run again."""
+
+
+class ExecutionConfig(Section):
+    """Where independent jobs run (a tournament's `--set executor=ray --set ray.address=...`)."""
+
+    executor: Literal["local", "ray"] = "local"
+    """`local`: one job after another in this process; `ray`: Ray tasks, anywhere in the
+    cluster of `ray.address` (see `swarm_marl.distributed`)."""
+    ray: JobsRayConfig = JobsRayConfig()
 
 
 class SelfPlayConfig(Section):
@@ -77,6 +105,13 @@ class SelfPlayConfig(Section):
     """Base seed of the best responses (each job derives its own)."""
     exploitability_frames: Annotated[int, Field(ge=0)] = 0
     """Frames of the fresh best responses that estimate exploitability at the end (0: skip)."""
+
+    # ---- where the jobs run (may change on resume)
+    executor: Literal["local", "ray"] = "local"
+    """`local`: each job in this process, one after another; `ray`: every batch of independent
+    jobs (a generation's best responses, its payoff entries) as Ray tasks at once."""
+    ray: JobsRayConfig = JobsRayConfig()
+    """Cluster address and per-job resources of `executor: ray`."""
 
     @field_validator("anchors")
     @classmethod
@@ -146,7 +181,7 @@ def load_saved_selfplay_config(
         raise ConfigError(f"{run_dir}: no config.yaml there (not a self-play run folder)")
     for text in overrides:
         key = text.partition("=")[0].strip()
-        if key not in RESUME_OVERRIDABLE:
+        if key not in RESUME_OVERRIDABLE and not key.startswith("ray."):
             raise ConfigError(
                 f"override {text!r}: a resumed self-play run keeps its config; only "
                 f"{', '.join(RESUME_OVERRIDABLE)} may change"
@@ -155,7 +190,7 @@ def load_saved_selfplay_config(
     return validate_config(SelfPlayConfig, data, str(path))
 
 
-RESUME_OVERRIDABLE = ("generations", "exploitability_frames")
+RESUME_OVERRIDABLE = ("generations", "exploitability_frames", "executor", "ray.*")
 
 
 def _check_references(config: SelfPlayConfig) -> None:
@@ -173,6 +208,8 @@ def _check_references(config: SelfPlayConfig) -> None:
 
 __all__ = [
     "RESUME_OVERRIDABLE",
+    "ExecutionConfig",
+    "JobsRayConfig",
     "SelfPlayConfig",
     "load_saved_selfplay_config",
     "load_selfplay_config",

@@ -1,6 +1,6 @@
 """Self-play jobs: independent units of work (paths, seeds and config in; files out).
 
-Two kinds:
+Three kinds:
 
 * `best_response`: train one role for a frame budget against a pool folder whose
   `mixture.json` the job writes first; output: the run folder (`policy.pt`, checkpoint,
@@ -9,10 +9,12 @@ Two kinds:
 * `payoff`: play `episodes` episodes of one commander against one adversary in one
   batched engine (environments 0..N-1 of `seed`, frozen policies acting
   deterministically) and write the `PayoffEntry` as JSON.
+* `train`: one training run (a `RunConfig` dump) into its run folder, resumed when the
+  folder holds a checkpoint (e.g. one seed of a multi-seed experiment).
 
-A job is a frozen, JSON-serialisable dataclass; `run_job` is the local executor. A
-distributed engine (e.g. Ray tasks) can run the same `Job`s elsewhere and hand back
-the same files; the self-play loop does not change.
+A job is a frozen, JSON-serialisable dataclass; `run_job` is the local executor.
+`swarm_marl.distributed.RayJobMap` runs the same `Job`s as Ray tasks elsewhere and
+hands back the same files; the self-play loop does not change.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ from rich.console import Console
 from swarm_marl.files import atomic_write_text
 from swarm_marl.opponents import MIXTURE_FILE
 
-JobKind = Literal["best_response", "payoff"]
+JobKind = Literal["best_response", "payoff", "train"]
+JOB_KINDS = ("best_response", "payoff", "train")
 
 
 class JobInterrupted(Exception):  # noqa: N818  (a stop request, not a failure)
@@ -121,13 +124,20 @@ def payoff_job(
     )
 
 
+def train_job(name: str, *, run_config: dict[str, Any], run_dir: str | Path) -> Job:
+    """Train `run_config` (a `RunConfig` dump) into `run_dir`."""
+    return Job("train", name, {"run_config": run_config}, str(run_dir))
+
+
 def run_job(job: Job, console: Console | None = None) -> Path:
     """Run `job` here and return its output path (the local executor)."""
     if job.kind == "best_response":
         return _run_best_response(job, console or Console(quiet=True))
     if job.kind == "payoff":
         return _run_payoff(job)
-    raise ValueError(f"unknown job kind {job.kind!r}; allowed: best_response, payoff")
+    if job.kind == "train":
+        return _run_training(job, console or Console(quiet=True))
+    raise ValueError(f"unknown job kind {job.kind!r}; allowed: {', '.join(JOB_KINDS)}")
 
 
 def write_mixture(pool_folder: str | Path, mixture: dict[str, float]) -> Path:
@@ -160,6 +170,20 @@ def _run_best_response(job: Job, console: Console) -> Path:
             shutil.copyfile(parent / replay, run_dir / replay)
         shutil.copyfile(parent / "checkpoint.pt", run_dir / "checkpoint.pt")
         resume = True
+    result = train(config, run_dir, resume=resume, overwrite=not resume, console=console)
+    if result.interrupted:
+        raise JobInterrupted(job, result.exit_code or 130)
+    return run_dir
+
+
+def _run_training(job: Job, console: Console) -> Path:
+    from swarm_marl.config.loading import validate_config
+    from swarm_marl.train import train
+    from swarm_marl.train.config import RunConfig
+
+    run_dir = Path(job.output)
+    config = validate_config(RunConfig, job.inputs["run_config"], job.name)
+    resume = (run_dir / "checkpoint.pt").is_file()
     result = train(config, run_dir, resume=resume, overwrite=not resume, console=console)
     if result.interrupted:
         raise JobInterrupted(job, result.exit_code or 130)
@@ -205,12 +229,14 @@ def read_entry(path: str | Path):
 
 
 __all__ = [
+    "JOB_KINDS",
     "Job",
     "JobInterrupted",
     "best_response_job",
     "payoff_job",
     "read_entry",
     "run_job",
+    "train_job",
     "write_entry",
     "write_mixture",
 ]

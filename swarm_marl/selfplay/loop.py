@@ -45,6 +45,7 @@ folder. The plan is a pure function of the config and the recorded outputs.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -101,6 +102,18 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             versions[package] = "unknown"
     return versions
+
+
+def in_plan_order(table: PayoffTable, planned: Sequence[tuple[str, str]]) -> PayoffTable:
+    """`table` with the `planned` pairs last, in plan order, saved: the file does not depend
+    on the order in which a distributed executor completed them."""
+    planned_set = set(planned)
+    entries = [entry for entry in table if entry.pair not in planned_set]
+    entries += [table.get(*pair) for pair in planned if pair in table]
+    ordered = PayoffTable(table.path, entries)
+    if ordered.to_csv() != table.to_csv():
+        ordered.save()
+    return ordered
 
 
 def ratings_from_table(
@@ -226,12 +239,6 @@ class SelfPlayRun:
             for job, output in (self._job_map or self._sequential)(pending):
                 self.executed.append(job.name)
                 yield job, Path(output), True
-
-    def _execute(self, job: jobs.Job) -> Path | None:
-        """Run one job unless recorded; None when it was already done."""
-        for _, output, ran in self._run_all([job]):
-            return output if ran else None
-        return None  # pragma: no cover
 
     def _log(self, generation: int | str, text: str) -> None:
         total = self.config.generations
@@ -497,6 +504,7 @@ class SelfPlayRun:
                 f"{entry.mean_return:.3g} (eliminated {entry.elimination_rate:.0%}, "
                 f"leaked {entry.leak_rate:.0%}, {entry.episodes} episodes)",
             )
+        self.table = in_plan_order(self.table, missing)
         if planned:
             elapsed = time.perf_counter() - start
             self._log(
@@ -595,47 +603,56 @@ class SelfPlayRun:
             "meta_value": meta["value"],
             "generation": generation,
         }
+        planned: dict[str, tuple[jobs.Job, dict[str, float]]] = {}
         for index, role in enumerate(ROLES):
             opponents = other_role(role)
             mixture = {n: w for n, w in meta[f"{opponents}_mixture"].items() if w > 0.0}
             members = {f"{n.partition('/')[2]}.pt": w for n, w in mixture.items()}
             seed = config.seed + 1000 * config.generations + 500 + index
             tag = f"g{generation:03d}-{role}"  # a longer run gets its own check
-            job = jobs.best_response_job(
-                f"exploit/br-{tag}",
-                run_config=self._run_config(role, seed, config.exploitability_frames),
-                run_dir=self.run_dir / "exploitability" / tag,
-                pool_folder=self.pool_dir(opponents),
-                mixture=members,
-                seed=seed,
+            planned[role] = (
+                jobs.best_response_job(
+                    f"exploit/br-{tag}",
+                    run_config=self._run_config(role, seed, config.exploitability_frames),
+                    run_dir=self.run_dir / "exploitability" / tag,
+                    pool_folder=self.pool_dir(opponents),
+                    mixture=members,
+                    seed=seed,
+                ),
+                mixture,
             )
-            if not self.done(job.name):
+            if not self.done(planned[role][0].name):
                 self._log(
                     "exploitability",
                     f"fresh {role} best response, {config.exploitability_frames:,} frames, "
                     "against the final meta-strategy",
                 )
-            if self._execute(job) is not None:
+        for job, _, ran in self._run_all([job for job, _ in planned.values()]):
+            if ran:  # independent jobs (one per role)
                 self._record(job.name, job.to_dict())
-            br_name = f"exploit/{tag}"
+        evaluations: dict[str, list[tuple[jobs.Job, float]]] = {}
+        for role, (job, mixture) in planned.items():
+            br_name = f"exploit/{Path(job.output).name}"
             policy = str(Path(job.output) / "policy.pt")
 
             def specs(name: str, br_name=br_name, policy=policy) -> str:
                 return f"policy:{policy}" if name == br_name else self.spec(name)
 
-            value = 0.0
+            evaluations[role] = []
             for opponent, weight in mixture.items():
                 pair = (br_name, opponent) if role == "commander" else (opponent, br_name)
                 pjob = self.payoff_job(*pair, folder="jobs/exploitability", specs=specs)
-                output = self._execute(pjob)
-                entry = jobs.read_entry(output if output is not None else pjob.output)
-                if output is not None:
-                    self._record(pjob.name, pjob.to_dict())
-                value += weight * entry.mean_return
+                evaluations[role].append((pjob, weight))
+        batch = [pjob for pairs in evaluations.values() for pjob, _ in pairs]
+        for pjob, _, ran in self._run_all(batch):  # independent jobs
+            if ran:
+                self._record(pjob.name, pjob.to_dict())
+        for role, pairs in evaluations.items():
+            value = sum(weight * jobs.read_entry(pjob.output).mean_return for pjob, weight in pairs)
             gain = value - meta["value"] if role == "commander" else meta["value"] - value
             report[role] = {
                 "best_response_value": value,
-                "opponent_mixture": mixture,
+                "opponent_mixture": planned[role][1],
                 "gain": gain,  # negative: the fresh best response found nothing better
                 "exploitability_lower_bound": max(0.0, gain),  # exploitability is >= 0
             }
@@ -663,21 +680,31 @@ def run_selfplay(
     """Run (or resume) a self-play experiment in `run_dir`; returns an exit code.
 
     `executor` runs one job (default: `jobs.run_job` here); `job_map` takes a batch of
-    independent jobs and yields `(job, output)` as each completes, in any order (e.g.
-    Ray tasks); without it the batch runs one job at a time through `executor`.
+    independent jobs and yields `(job, output)` as each completes, in any order; without
+    either, `config.executor` decides: `local` runs the batch one job at a time through
+    `executor`, `ray` submits it as Ray tasks (`swarm_marl.distributed.RayJobMap`, on the
+    cluster of `config.ray.address` or a local Ray instance that stops at the end).
     """
-    run = SelfPlayRun(
-        config, run_dir, resume=resume, console=console, executor=executor, job_map=job_map
-    )
-    try:
-        return run.run()
-    finally:
-        run.close()
+    runtime = contextlib.nullcontext()
+    if job_map is None and executor is None and config.executor == "ray":
+        from swarm_marl import distributed
+
+        runtime = distributed.ray_runtime(config.ray, "executor: ray")
+        job_map = distributed.RayJobMap(config.ray)
+    with runtime:  # a missing Ray or cluster is an error before the folder is touched
+        run = SelfPlayRun(
+            config, run_dir, resume=resume, console=console, executor=executor, job_map=job_map
+        )
+        try:
+            return run.run()
+        finally:
+            run.close()
 
 
 __all__ = [
     "STATE_FILE",
     "SelfPlayRun",
+    "in_plan_order",
     "other_role",
     "package_versions",
     "policy_name",

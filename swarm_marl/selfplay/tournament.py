@@ -8,18 +8,26 @@ deterministic on a CPU and a rerun into the same `--out` only plays missing pair
 
 Output folder: `payoff.csv`, `payoff.png`, `ratings.json` (Bradley–Terry, as in the
 self-play loop), `entrants.json` (name -> spec) and `jobs/*.json`.
+
+Where the pairings run: `executor` runs one job at a time (default: here); `job_map` takes
+every missing pairing at once (e.g. `swarm_marl.distributed.RayJobMap`). From the CLI,
+`--set executor=ray` (and `--set ray.address=...`, `--set ray.payoff_cpus=...`) are taken
+out of the scenario overrides and select the Ray executor (`split_execution_overrides`).
+Entries are recorded as they complete; `payoff.csv` ends in the plan's order either way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm_marl.config.loading import ConfigError
+from swarm_marl.config.loading import ConfigError, apply_overrides, validate_config
 from swarm_marl.files import atomic_write_text
 from swarm_marl.selfplay import jobs
+from swarm_marl.selfplay.config import ExecutionConfig
 from swarm_marl.selfplay.payoff import PayoffEntry, PayoffTable
 from swarm_marl.selfplay.plots import payoff_heatmap
 
@@ -71,6 +79,21 @@ def gather_entrants(paths: Sequence[str | Path], scripted: Sequence[str]) -> lis
     return entrants
 
 
+EXECUTION_KEYS = ("executor", "ray")
+
+
+def split_execution_overrides(
+    overrides: Sequence[str],
+) -> tuple[list[str], ExecutionConfig]:
+    """`executor=...` and `ray.*=...` overrides apart from the scenario overrides."""
+    scenario, execution = [], []
+    for text in overrides:
+        key = text.partition("=")[0].strip()
+        (execution if key.split(".")[0] in EXECUTION_KEYS else scenario).append(text)
+    data = apply_overrides({}, execution, ExecutionConfig)
+    return scenario, validate_config(ExecutionConfig, data, "tournament --set")
+
+
 def run_tournament(
     entrants: Sequence[Entrant],
     out_dir: str | Path,
@@ -80,10 +103,21 @@ def run_tournament(
     episodes: int = 32,
     seed: int = 12_345,
     executor: Callable[[jobs.Job], Path] | None = None,
+    job_map: Callable[[Sequence[jobs.Job]], Iterable[tuple[jobs.Job, Path]]] | None = None,
     on_entry: Callable[[PayoffEntry], None] | None = None,
     win_scale: float = 5.0,
 ) -> PayoffTable:
-    """Play every commander against every adversary; write the payoff files to `out_dir`."""
+    """Play every commander against every adversary; write the payoff files to `out_dir`.
+
+    `overrides` may hold `executor=ray` and `ray.*` settings (see the module docstring).
+    """
+    overrides, execution = split_execution_overrides(overrides)
+    runtime = contextlib.nullcontext()
+    if job_map is None and executor is None and execution.executor == "ray":
+        from swarm_marl import distributed
+
+        runtime = distributed.ray_runtime(execution.ray, "executor=ray")
+        job_map = distributed.RayJobMap(execution.ray)
     commanders = [e for e in entrants if e.side == "commander"]
     adversaries = [e for e in entrants if e.side == "adversary"]
     if not commanders or not adversaries:
@@ -102,32 +136,40 @@ def run_tournament(
     specs = {e.name: e.spec for e in entrants}
     run = executor or jobs.run_job
     c_names, a_names = [e.name for e in commanders], [e.name for e in adversaries]
-    for commander, adversary in table.missing(c_names, a_names):
+    missing = table.missing(c_names, a_names)
+    planned = []
+    for commander, adversary in missing:
         stem = f"{commander}__{adversary}".replace("/", "_").replace(":", "_")
-        job = jobs.payoff_job(
-            f"payoff/{commander}|{adversary}",
-            commander=commander,
-            adversary=adversary,
-            commander_spec=specs[commander],
-            adversary_spec=specs[adversary],
-            scenario=scenario,
-            overrides=list(overrides),
-            episodes=episodes,
-            seed=seed,
-            output=out / "jobs" / f"{stem}.json",
+        planned.append(
+            jobs.payoff_job(
+                f"payoff/{commander}|{adversary}",
+                commander=commander,
+                adversary=adversary,
+                commander_spec=specs[commander],
+                adversary_spec=specs[adversary],
+                scenario=scenario,
+                overrides=list(overrides),
+                episodes=episodes,
+                seed=seed,
+                output=out / "jobs" / f"{stem}.json",
+            )
         )
-        entry = jobs.read_entry(run(job))
-        table.add(entry)
-        if on_entry is not None:
-            on_entry(entry)
+    completed = job_map(planned) if job_map else ((job, run(job)) for job in planned)
+    with runtime:
+        for _, output in completed:
+            entry = jobs.read_entry(output)
+            table.add(entry)  # as each completes: a rerun plays only what is missing
+            if on_entry is not None:
+                on_entry(entry)
+    from swarm_marl.selfplay.loop import in_plan_order, ratings_from_table
+
+    table = in_plan_order(table, missing)
     learned = [n for n in a_names if not n.startswith("scripted:")]
     anchors = [n for n in a_names if n.startswith("scripted:")]
     payoff_heatmap(table, c_names, learned, out / "payoff.png", adversary_anchors=anchors)
-    from swarm_marl.selfplay.loop import ratings_from_table
-
     ratings = ratings_from_table(table, c_names, a_names, win_scale=win_scale)
     atomic_write_text(out / "ratings.json", json.dumps(ratings, indent=2) + "\n")
     return table
 
 
-__all__ = ["Entrant", "gather_entrants", "run_tournament"]
+__all__ = ["Entrant", "gather_entrants", "run_tournament", "split_execution_overrides"]

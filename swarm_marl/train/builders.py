@@ -19,7 +19,7 @@ from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
 from swarm_marl.config import ScenarioConfig, load_scenario
 from swarm_marl.networks import ActorNetwork, CriticNetwork, ObservationEncoder
-from swarm_marl.train.config import AgentConfig, StageConfig
+from swarm_marl.train.config import AgentConfig, RayConfig, StageConfig
 from swarm_marl.train.mixture import ScenarioMixtureEnv
 
 SIDES = ("commander", "adversary")
@@ -145,24 +145,37 @@ def make_collector(
     total_frames: int,
     init_random_frames: int = 0,
     make_env_fn=None,
-) -> Collector:
-    """TorchRL `Collector` over the batched env (or `num_collectors` processes)."""
+    ray: RayConfig | None = None,
+):
+    """A TorchRL collector over the batched env, by `collector.backend`:
+
+    * `direct`: `Collector` stepping `env` in this process;
+    * `process`: `Collector(backend="process")`, `num_workers` processes of `make_env_fn`;
+    * `ray`: `RayCollector`, `num_workers` remote `Collector`s (Ray actors of `worker_cpus`
+      CPUs, on the cluster of `ray.address` or a local Ray instance), each stepping its own
+      `make_env_fn()` batch; each batch stacks one slice per worker (`(workers, num_envs, T)`)
+      and `update_policy_weights_()` pushes the policy's weights to every worker.
+    """
     cfg = agent.collector
     # whole batches only (TorchRL warns otherwise)
     total_frames = -(-total_frames // cfg.frames_per_batch) * cfg.frames_per_batch
+    if cfg.backend in ("process", "ray") and make_env_fn is None:
+        raise ValueError(f"collector.backend={cfg.backend} needs an env factory")
     if cfg.backend == "process":
-        if make_env_fn is None:
-            raise ValueError("collector.backend=process needs an env factory")
         return Collector(
-            [make_env_fn] * cfg.num_collectors,
+            [make_env_fn] * cfg.num_workers,
             policy,
             backend="process",
-            num_collectors=cfg.num_collectors,
+            num_collectors=cfg.num_workers,
             sync=True,
             frames_per_batch=cfg.frames_per_batch,
             total_frames=total_frames,
             init_random_frames=init_random_frames,
             auto_register_policy_transforms=False,
+        )
+    if cfg.backend == "ray":
+        return _make_ray_collector(
+            agent, policy, total_frames, init_random_frames, make_env_fn, ray or RayConfig()
         )
     return Collector(
         env,
@@ -172,6 +185,54 @@ def make_collector(
         init_random_frames=init_random_frames,
         auto_register_policy_transforms=False,
     )
+
+
+class SeededWorkerEnv:
+    """Env factory of one remote collector: seeds that worker's environments and its torch
+    generator (exploration noise) apart from the other workers'."""
+
+    def __init__(self, make_env_fn, seed: int) -> None:
+        self.make_env_fn, self.seed = make_env_fn, seed
+
+    def __call__(self) -> EnvBase:
+        torch.manual_seed(self.seed)
+        env = self.make_env_fn()
+        env.set_seed(self.seed)
+        return env
+
+
+def _make_ray_collector(
+    agent: AgentConfig,
+    policy: TensorDictSequential,
+    total_frames: int,
+    init_random_frames: int,
+    make_env_fn,
+    ray: RayConfig,
+):
+    from swarm_marl import distributed
+
+    distributed.require_ray("collector.backend=ray")
+    from torchrl.collectors.distributed import RayCollector
+
+    distributed.connect(ray, "collector.backend=ray")
+    cfg = agent.collector
+    # Worker seeds from the run's torch generator (seeded by the run's seed).
+    base = int(torch.randint(0, 2**31 - 1, ()).item())
+    factories = [SeededWorkerEnv(make_env_fn, base + 7919 * i) for i in range(cfg.num_workers)]
+    collector = RayCollector(
+        factories,
+        policy,
+        collector_class=Collector,
+        collector_kwargs={"auto_register_policy_transforms": False},
+        remote_configs={"num_cpus": cfg.worker_cpus},
+        num_collectors=cfg.num_workers,
+        sync=True,
+        frames_per_batch=cfg.frames_per_batch,
+        total_frames=total_frames,
+        init_random_frames=init_random_frames,
+    )
+    collector.update_policy_weights_(policy)  # the workers start from the learner's weights
+    return collector
 
 
 def make_replay_buffer(agent: AgentConfig, device: str = "cpu") -> TensorDictReplayBuffer:

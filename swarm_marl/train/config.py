@@ -76,9 +76,34 @@ class CollectorConfig(Section):
     init_random_frames: Annotated[int, Field(ge=0)] = 2_048
     updates_per_batch: PositiveInt = 64
     """Gradient steps (critic) after each collected batch."""
-    backend: Literal["direct", "process"] = "direct"
-    """`process`: a MultiSyncCollector with `num_collectors` worker processes."""
-    num_collectors: PositiveInt = 1
+    backend: Literal["direct", "process", "ray"] = "direct"
+    """`direct`: one `Collector` in this process; `process`: a multi-process `Collector` with
+    `num_workers` processes; `ray`: TorchRL's `RayCollector` with `num_workers` remote collectors
+    (Ray actors, anywhere in the cluster of `ray.address`), weights pushed after every update."""
+    num_workers: PositiveInt = 1
+    """Collector workers (processes or Ray actors), each stepping its own `num_envs` environments
+    (`process`, `ray`; `direct` ignores it)."""
+    worker_cpus: PositiveFloat = 1.0
+    """CPUs each Ray collector actor reserves (`ray` only)."""
+
+    @model_validator(mode="before")
+    @classmethod
+    def _old_name(cls, data: Any) -> Any:
+        # Configs and checkpoints written before the Ray backend call it num_collectors.
+        if isinstance(data, dict) and "num_collectors" in data and "num_workers" not in data:
+            data = {**data, "num_workers": data["num_collectors"]}
+            del data["num_collectors"]
+        return data
+
+    @model_validator(mode="after")
+    def _whole_batches_per_worker(self) -> CollectorConfig:
+        if self.backend == "ray" and self.frames_per_batch % (self.num_workers * self.num_envs):
+            raise ValueError(
+                f"frames_per_batch ({self.frames_per_batch}) must be a multiple of "
+                f"num_workers x num_envs ({self.num_workers} x {self.num_envs}) with the ray "
+                "backend: every worker collects the same whole number of steps per batch"
+            )
+        return self
 
 
 class AgentConfig(Section):
@@ -142,6 +167,17 @@ class CurriculumConfig(Section):
     """Write an episode GIF every this many evaluations (0: only at the end)."""
 
 
+class RayConfig(Section):
+    """Where Ray runs (`collector.backend=ray`; self-play and tournaments with `executor: ray`)."""
+
+    address: str | None = None
+    """`auto` (the cluster this machine joined with `ray start`), `host:port` of a head node or
+    `ray://host:port` (Ray Client); None: start a local Ray instance for the run and stop it at
+    the end."""
+    num_cpus: PositiveInt | None = None
+    """CPUs of a local instance (None: the machine's cores); a cluster brings its own."""
+
+
 class RunConfig(Section):
     """Everything a run needs; written to `<run>/config.yaml`."""
 
@@ -155,6 +191,8 @@ class RunConfig(Section):
     tensorboard: bool = False
     """Also log every metric to TensorBoard (TorchRL's TensorboardLogger) in `<run>/tensorboard`;
     needs the `tensorboard` extra (`pip install "swarm-marl[tensorboard]"`)."""
+    ray: RayConfig = RayConfig()
+    """The Ray cluster of `collector.backend=ray` (deployment only: not part of the agent)."""
     side: Literal["commander", "adversary"] = "commander"
     """Which side learns; the other is driven by `opponent`."""
     opponent: str | None = None
@@ -222,11 +260,18 @@ _TOP_LEVEL_SHORTCUTS = {"total_frames": "curriculum.total_frames",
                         "eval_episodes": "curriculum.eval_episodes"}  # fmt: skip
 
 
+_SECTION_SHORTCUTS = {"collector.": "agent.collector."}  # `collector.backend=ray`
+
+
 def _expand_shortcuts(overrides) -> list[str]:
     fixed = []
     for text in overrides:
         key, sep, value = text.partition("=")
-        fixed.append(f"{_TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())}{sep}{value}")
+        key = _TOP_LEVEL_SHORTCUTS.get(key.strip(), key.strip())
+        for short, full in _SECTION_SHORTCUTS.items():
+            if key.startswith(short):
+                key = full + key.removeprefix(short)
+        fixed.append(f"{key}{sep}{value}")
     return fixed
 
 

@@ -363,6 +363,7 @@ class TrainingRun:
             ),
             total_frames=self.config.total_frames - self.frames,
             init_random_frames=max(0, agent.collector.init_random_frames - self.frames),
+            ray=self.config.ray,
         )
         stage_changed = False
         try:

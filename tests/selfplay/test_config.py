@@ -58,9 +58,17 @@ def test_missing_references_and_wrong_files_are_clear(tmp_path):
     (folder / "config.yaml").write_text(
         yaml.safe_dump(load_selfplay_config("selfplay_smoke").model_dump())
     )
-    with pytest.raises(ConfigError, match="only generations, exploitability_frames may change"):
+    with pytest.raises(
+        ConfigError, match=r"only generations, exploitability_frames, executor, ray\.\* may change"
+    ):
         load_saved_selfplay_config(folder, ["meta_solver=uniform"])
     assert load_saved_selfplay_config(folder, ["generations=5"]).generations == 5
+    # Where the jobs run may change: a local run continues on a cluster and back.
+    moved = load_saved_selfplay_config(
+        folder, ["executor=ray", "ray.address=auto", "ray.best_response_cpus=2"]
+    )
+    assert moved.executor == "ray" and moved.ray.address == "auto"
+    assert moved.ray.best_response_cpus == 2.0
 
 
 def test_cli_reports_config_errors_with_exit_code_2(tmp_path, capsys):

@@ -194,11 +194,18 @@ def test_critic_loss_decreases_on_a_fixed_buffer():
 def test_multi_process_collector_option(tmp_path):
     overrides = [a for a in TINY if a != "--set"] + [
         "total_frames=256",
-        "agent.collector.backend=process",
-        "agent.collector.num_collectors=2",
+        "collector.backend=process",  # shortcut for agent.collector.backend
+        "collector.num_workers=2",
     ]
     result = train(load_run_config("quick", "td3_small", overrides), tmp_path / "proc")
     assert result.frames >= 256 and not result.interrupted
+
+
+def test_collector_num_collectors_of_older_configs_reads_as_num_workers():
+    from swarm_marl.train.config import CollectorConfig
+
+    old = CollectorConfig.model_validate({"backend": "process", "num_collectors": 3})
+    assert old.num_workers == 3 and "num_collectors" not in old.model_dump()
 
 
 def test_tensorboard_without_the_package_is_a_clear_error(tmp_path, monkeypatch):

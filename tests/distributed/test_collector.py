@@ -1,0 +1,89 @@
+"""Training with TorchRL's RayCollector (`collector.backend=ray`): remote batched envs,
+weights pushed to the workers after updates."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+from tensordict.nn import TensorDictSequential
+
+from swarm_marl.train import builders, load_run_config
+from swarm_marl.train.loop import TrainingRun, read_metrics, train
+
+pytest.importorskip("ray")
+
+SMALL = ["commander.spawn.0.count=12", "adversary.spawn.0.count=6", "max_cycles=12"]
+RAY_COLLECTOR = [
+    "collector.backend=ray",
+    "collector.num_workers=2",
+    "collector.num_envs=4",
+    "collector.frames_per_batch=32",  # 2 workers x 4 envs x 4 steps
+    "collector.init_random_frames=32",
+    "collector.updates_per_batch=2",
+    "total_frames=96",
+    "eval_every_frames=100000",
+    "eval_episodes=1",
+    "agent.network.features=16",
+    "agent.network.hidden=[16]",
+    "agent.replay.size=1024",
+    "agent.replay.batch_size=16",
+    *[f"curriculum.stages.0.overrides.paper_s1={SMALL}".replace("'", "")],
+]
+
+
+def test_a_tiny_training_run_collects_with_ray_workers(ray_instance, tmp_path, monkeypatch):
+    from torchrl.collectors.distributed import RayCollector
+
+    built, shapes = [], []
+    make_collector = builders.make_collector
+
+    def spy(*args, **kwargs):
+        collector = make_collector(*args, **kwargs)
+        built.append(collector)
+        return collector
+
+    monkeypatch.setattr(builders, "make_collector", spy)
+    original_after_batch = TrainingRun._after_batch
+
+    def after_batch(self, batch, stop):
+        shapes.append(tuple(batch.shape))
+        return original_after_batch(self, batch, stop)
+
+    monkeypatch.setattr(TrainingRun, "_after_batch", after_batch)
+    config = load_run_config("s1_only", "td3_small", RAY_COLLECTOR)
+    result = train(config, tmp_path / "run")
+    assert result.frames == 96 and result.updates == 3 * 2  # from 32 frames on
+    assert [type(c) for c in built] == [RayCollector] and built[0].num_workers == 2
+    assert shapes == [(2, 4, 4)] * 3  # (workers, envs per worker, steps)
+    metrics = read_metrics(tmp_path / "run" / "metrics.csv")
+    assert metrics["perf/fps"] and (tmp_path / "run" / "policy.pt").is_file()
+
+
+def test_weights_reach_the_workers_after_an_update(ray_instance):
+    config = load_run_config("s1_only", "td3_small", RAY_COLLECTOR)
+    stage, agent = config.curriculum.stages[0], config.agent
+    env = builders.make_env(stage, 4)
+    actor = builders.make_actor(agent, builders.stage_scenario_config(stage))
+    collector = builders.make_collector(
+        agent,
+        env,
+        TensorDictSequential(actor),  # deterministic: actions are the actor's output
+        total_frames=64,
+        make_env_fn=lambda: builders.make_env(stage, 4),
+    )
+    try:
+        batches = iter(collector)
+        first = next(batches)[("commander", "action")]
+        last_layer = [m for m in actor.module.modules() if isinstance(m, torch.nn.Linear)][-1]
+        with torch.no_grad():  # every action becomes tanh(0.5) once the workers have these
+            last_layer.weight.zero_()
+            last_layer.bias.fill_(0.5)
+        collector.update_policy_weights_()
+        second = next(batches)[("commander", "action")]
+    finally:
+        collector.shutdown()
+    expected = math.tanh(0.5)
+    assert not torch.allclose(first, torch.full_like(first, expected))
+    assert torch.allclose(second, torch.full_like(second, expected), atol=1e-6)
