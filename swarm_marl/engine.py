@@ -108,6 +108,8 @@ class SwarmEngagement:
             `"policy:<path>"` or `"pool:<folder>"`.
         adversary_strategy: older spelling of `adversary` as a bare strategy name (or
             `"external"`).
+        backend: `"numba"` (compiled CPU kernels), `"torch"` (any device) or `"auto"`
+            (numba on a CPU); None keeps the scenario's `backend` option (default auto).
     """
 
     def __init__(
@@ -120,10 +122,13 @@ class SwarmEngagement:
         adversary_strategy: str | None = None,
         adversary: str | SideSpec | None = None,
         commander: str | SideSpec = "external",
+        backend: str | None = None,
     ) -> None:
         if not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive int, got {num_envs!r}")
         self.config = load_scenario(scenario, overrides)
+        if backend is not None:
+            self.config = load_scenario(self.config, {"backend": backend})
         self.num_envs = num_envs
         self.device = torch.device(device)
         check_memory(self.config, num_envs, self.device)  # before any (B, N) tensor exists

@@ -148,16 +148,6 @@ class Clustered(AttackStrategy):
 
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
-        if view.backend == "numba":
-            from swarm_marl.kernels import strategies as kernels
-
-            own, asset = view.own.numpy(), view.asset.double().numpy()
-            limits, parallel = kernels.steering_params(view.limits), len(own) >= 8
-            controls = kernels.spread(
-                own, view.own_alive.numpy(), asset, p.speed, p.turn_gain, p.front_width,
-                p.converge_distance, limits, parallel,
-            )  # fmt: skip
-            return torch.from_numpy(controls)
         position = view.own[..., :2]
         centroid = _masked_centroid(position, view.own_alive)  # (B, 2)
         to_asset = view.asset - centroid
@@ -181,16 +171,6 @@ class Evasive(AttackStrategy):
 
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
-        if view.backend == "numba":
-            from swarm_marl.kernels import strategies as kernels
-
-            own, asset = view.own.numpy(), view.asset.double().numpy()
-            limits, parallel = kernels.steering_params(view.limits), len(own) >= 8
-            controls = kernels.spread(
-                own, view.own_alive.numpy(), asset, p.speed, p.turn_gain, p.front_width,
-                p.converge_distance, limits, parallel,
-            )  # fmt: skip
-            return torch.from_numpy(controls)
         position = view.own[..., :2]
         advance = unit_vectors(view.asset - position)
         defenders = view.opponent[..., :2]

@@ -13,17 +13,21 @@ def scenario_overrides(
 ) -> dict[str, Any]:
     """Dotted overrides from `max_cycles`, an `overrides` mapping and stray kwargs.
 
-    Stray keyword arguments are accepted only as dotted config keys spelled with `__`
+    Stray keyword arguments are accepted as `backend` (`"numba"`, `"torch"` or
+    `"auto"`, the scenario's `backend` option) or as dotted config keys spelled with `__`
     (`engagement__kill_probability=0.5`); anything else is an error naming it.
     """
     result: dict[str, Any] = dict(overrides or {})
     for key, value in extra.items():
-        if "__" not in key:
+        if key == "backend":
+            result["backend"] = value
+        elif "__" not in key:
             raise TypeError(
                 f"unknown keyword argument {key!r}; expected scenario, adversary, max_cycles, "
-                "render_mode, overrides, or a config key written as section__key=value"
+                "render_mode, overrides, backend, or a config key written as section__key=value"
             )
-        result[key.replace("__", ".")] = value
+        else:
+            result[key.replace("__", ".")] = value
     if max_cycles is not None:
         result["max_cycles"] = max_cycles
     return result
