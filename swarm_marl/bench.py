@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -14,6 +15,7 @@ from swarm_marl.baselines import pursuit_controls
 from swarm_marl.config import parse_override
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
+from swarm_marl.stats.numba_backend import fit_gmm_numba, kmeans_numba
 
 
 @dataclass
@@ -60,6 +62,7 @@ def benchmark_engine(
     warmup: int = 3,
     worst_case: bool = False,
     overrides: Iterable[str] = (),
+    backend: str = "numba",
 ) -> list[EngineBenchResult]:
     """Time `step_controls` under pursuit (commander) and scripted (adversary) controls.
 
@@ -77,9 +80,10 @@ def benchmark_engine(
             seed=0,
             overrides={**dict(_pairs(overrides)), **extra},
             adversary_strategy="external" if worst_case else None,
+            backend=backend,
         )
         result = EngineBenchResult(
-            case=f"{scenario}{' (worst)' if worst_case else ''}",
+            case=f"{backend} {scenario}{' (worst)' if worst_case else ''}",
             num_envs=num_envs,
             steps=count,
             step_seconds=0.0,
@@ -153,14 +157,16 @@ class StatsBenchRow:
     sklearn_seconds: float  # the per-environment loop, extrapolated from `sklearn_measured`
     sklearn_measured: int
     sklearn_default_seconds: float  # the same loop with scikit-learn's default threads
+    numba_seconds: float = math.nan
 
     @property
     def speedup(self) -> float:
-        return self.sklearn_seconds / self.torch_seconds
+        """numba against single-threaded scikit-learn."""
+        return self.sklearn_seconds / self.numba_seconds
 
     @property
-    def speedup_default(self) -> float:
-        return self.sklearn_default_seconds / self.torch_seconds
+    def torch_speedup(self) -> float:
+        return self.sklearn_seconds / self.torch_seconds
 
 
 def _best_time(call: Callable[[], Any], repeats: int) -> float:
@@ -174,9 +180,9 @@ def _best_time(call: Callable[[], Any], repeats: int) -> float:
     return best
 
 
-_STATISTICS = {  # name: (torch function, scikit-learn function, keyword arguments)
-    "fit_gmm": (fit_gmm, fit_gmm_sklearn, {}),
-    "kmeans": (kmeans, kmeans_sklearn, {"k": 3}),
+_STATISTICS = {  # name: (torch, scikit-learn, numba function, keyword arguments)
+    "fit_gmm": (fit_gmm, fit_gmm_sklearn, fit_gmm_numba, {}),
+    "kmeans": (kmeans, kmeans_sklearn, kmeans_numba, {"k": 3}),
 }
 
 
@@ -184,8 +190,9 @@ def _single_swarm_rows(points: int, swarms: int = 32) -> list[StatsBenchRow]:
     """B = 1 rows: mean seconds per fit over `swarms` different swarms, one at a time."""
     singles = list(random_blob_swarms(swarms, points, seed=1).float().split(1))
     rows = []
-    for name, (ours, reference, kwargs) in _STATISTICS.items():
+    for name, (ours, reference, compiled, kwargs) in _STATISTICS.items():
         torch_seconds = _best_time(lambda f=ours, kw=kwargs: [f(x, **kw) for x in singles], 3)
+        numba_seconds = _best_time(lambda f=compiled, kw=kwargs: [f(x, **kw) for x in singles], 3)
         sklearn_seconds = [
             _best_time(
                 lambda f=reference, kw=kwargs, one=one: [
@@ -198,7 +205,13 @@ def _single_swarm_rows(points: int, swarms: int = 32) -> list[StatsBenchRow]:
         ]
         rows.append(
             StatsBenchRow(
-                name, 1, torch_seconds / swarms, sklearn_seconds[0], 1, sklearn_seconds[1]
+                name,
+                1,
+                torch_seconds / swarms,
+                sklearn_seconds[0],
+                1,
+                sklearn_seconds[1],
+                numba_seconds / swarms,
             )
         )
     return rows
@@ -221,8 +234,9 @@ def benchmark_stats(
         data = random_blob_swarms(num_envs, points, seed=num_envs).float()
         measured = min(num_envs, sklearn_envs)
         subset = data[:measured]
-        for name, (ours, reference, kwargs) in _STATISTICS.items():
+        for name, (ours, reference, compiled, kwargs) in _STATISTICS.items():
             torch_seconds = _best_time(lambda f=ours, kw=kwargs, d=data: f(d, **kw), 3)
+            numba_seconds = _best_time(lambda f=compiled, kw=kwargs, d=data: f(d, **kw), 3)
             sklearn_seconds = [
                 _best_time(
                     lambda f=reference, kw=kwargs, s=subset, one=one: f(s, **kw, single_thread=one),
@@ -234,7 +248,13 @@ def benchmark_stats(
             ]
             rows.append(
                 StatsBenchRow(
-                    name, num_envs, torch_seconds, sklearn_seconds[0], measured, sklearn_seconds[1]
+                    name,
+                    num_envs,
+                    torch_seconds,
+                    sklearn_seconds[0],
+                    measured,
+                    sklearn_seconds[1],
+                    numba_seconds,
                 )
             )
     return rows
@@ -292,12 +312,16 @@ class BenchActions:
 def benchmark_pettingzoo(
     scenario: str = "paper_s1", steps: int = 60, actions: str = "random"
 ) -> list[EnvBenchRow]:
-    """The PettingZoo step with the torch and the scikit-learn backend."""
+    """The PettingZoo step with each backend, and with the paper's pipeline.
+
+    `paper pipeline` is the torch engine with scikit-learn fitting every mixture and
+    k-means (numpy + scikit-learn, single-threaded), as the paper's implementation does.
+    """
     from swarm_marl.swarm_engagement_v0 import parallel_env
 
     rows = []
-    for backend in ("torch", "sklearn"):
-        env = parallel_env(scenario=scenario, overrides={"stats_backend": backend})
+    for label, options in PETTINGZOO_CASES.items():
+        env = parallel_env(scenario=scenario, overrides=options)
         draw = BenchActions(actions, 1, env.action_space("commander_0").shape[0])
         env.reset(seed=0)
         seconds = 0.0
@@ -308,8 +332,15 @@ def benchmark_pettingzoo(
             start = time.perf_counter()
             env.step({agent: action for agent in env.agents})
             seconds += time.perf_counter() - start
-        rows.append(EnvBenchRow(f"pettingzoo {backend}", 1, steps, seconds))
+        rows.append(EnvBenchRow(label, 1, steps, seconds))
     return rows
+
+
+PETTINGZOO_CASES = {
+    "numba": {"backend": "numba"},
+    "torch": {"backend": "torch"},
+    "paper pipeline": {"backend": "torch", "stats_backend": "sklearn"},
+}
 
 
 def benchmark_torchrl(
@@ -317,6 +348,7 @@ def benchmark_torchrl(
     sizes: Sequence[int] = (1, 64, 256, 1024, 4096),
     steps: int = 0,
     actions: str = "random",
+    backend: str = "numba",
 ) -> list[EnvBenchRow]:
     """Native TorchRL env: env-steps/s of `step_and_maybe_reset` (see `BenchActions`)."""
     from swarm_marl.envs.torchrl_env import make_torchrl_env
@@ -325,7 +357,7 @@ def benchmark_torchrl(
     for num_envs in sizes:
         count = steps or (100 if num_envs <= 64 else 30 if num_envs <= 1024 else 10)
         before = _rss_mib()
-        env = make_torchrl_env(scenario, num_envs=num_envs, seed=0)
+        env = make_torchrl_env(scenario, num_envs=num_envs, seed=0, backend=backend)
         td = env.reset()
         draw = BenchActions(actions, num_envs, env.engine.action_size)
         seconds = 0.0
@@ -335,8 +367,42 @@ def benchmark_torchrl(
             _, td = env.step_and_maybe_reset(td)
             if index >= 2:
                 seconds += time.perf_counter() - start
-        rows.append(
-            EnvBenchRow("torchrl native", num_envs, count, seconds, max(_rss_mib() - before, 0.0))
-        )
+        rows.append(EnvBenchRow(backend, num_envs, count, seconds, max(_rss_mib() - before, 0.0)))
         del env, td
     return rows
+
+
+_FIRST_STEP = """
+import time
+start = time.perf_counter()
+from swarm_marl.engine import SwarmEngagement
+from swarm_marl.baselines import RandomCommander
+for num_envs in (1, 64):  # the serial and the parallel kernels
+    engine = SwarmEngagement({scenario!r}, num_envs=num_envs, seed=0, backend="numba")
+    engine.observe()
+    engine.step(RandomCommander(0)(engine))
+print(time.perf_counter() - start)
+"""
+
+
+def benchmark_compile(scenario: str = "paper_s1") -> dict[str, float]:
+    """Seconds from a fresh process's start to its first numba steps (B = 1 and 64).
+
+    `cold`: with an empty kernel cache (every kernel compiles); `cached`: a second
+    process reading the cache the first one wrote (what every later run pays).
+    """
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    code = _FIRST_STEP.format(scenario=scenario)
+    times = {}
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        for label in ("cold", "cached"):
+            done = subprocess.run(
+                [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+            )
+            times[label] = float(done.stdout.strip().splitlines()[-1])
+    return times

@@ -23,6 +23,7 @@ from rich.table import Table
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
 from swarm_marl.bench import (
+    benchmark_compile,
     benchmark_engine,
     benchmark_pettingzoo,
     benchmark_stats,
@@ -525,6 +526,7 @@ def _render(args: argparse.Namespace) -> int:
 
 
 PHASES = {  # phase name -> column header
+    "simulation": "sim",
     "dynamics": "dynamics",
     "contact search": "contacts",
     "contact resolution": "resolve",
@@ -537,28 +539,38 @@ def _bench_engine(args: argparse.Namespace) -> None:
     table = Table(title="engine decision step: per-unit controls, 10 substeps")
     for column in ("case", "B", "env-steps/s", "ms/step", "ctrl ms", *PHASES.values()):
         table.add_column(column, justify="left" if column == "case" else "right")
-    for worst in [False, True] if args.worst_case else [False]:
-        results = benchmark_engine(
-            args.scenario, args.sizes, args.steps, worst_case=worst, overrides=args.set
-        )
-        for result in results:
-            total = sum(result.phases.values()) or 1.0
-            shares = [f"{100 * result.phases.get(name, 0.0) / total:.0f}%" for name in PHASES]
-            table.add_row(
-                result.case,
-                str(result.num_envs),
-                f"{result.env_steps_per_second:,.0f}",
-                f"{result.ms_per_step:.2f}",
-                f"{1e3 * result.controller_seconds / result.steps:.2f}",
-                *shares,
+    for backend in args.backends:
+        for worst in [False, True] if args.worst_case else [False]:
+            results = benchmark_engine(
+                args.scenario,
+                args.sizes,
+                args.steps,
+                worst_case=worst,
+                overrides=args.set,
+                backend=backend,
             )
+            for result in results:
+                total = sum(result.phases.values()) or 1.0
+                shares = [f"{100 * result.phases.get(n, 0.0) / total:.0f}%" for n in PHASES]
+                table.add_row(
+                    result.case,
+                    str(result.num_envs),
+                    f"{result.env_steps_per_second:,.0f}",
+                    f"{result.ms_per_step:.2f}",
+                    f"{1e3 * result.controller_seconds / result.steps:.2f}",
+                    *shares,
+                )
     console.print(table)
+    console.print(
+        "phase shares: the numba backend runs the whole simulation in one kernel call (sim); "
+        "the torch backend's phases are dynamics to books."
+    )
 
 
 def _bench_stats(args: argparse.Namespace) -> None:
     table = Table(title="swarm statistics on random 1-3 blob swarms of 100 units (best of runs)")
-    columns = ("statistic", "B", "torch ms", "sklearn ms", "speed-up")
-    columns += ("sklearn ms, default threads", "speed-up", "fits/s torch")
+    columns = ("statistic", "B", "numba ms", "torch ms", "sklearn ms", "numba/sklearn")
+    columns += ("torch/sklearn", "sklearn ms, default threads", "fits/s numba")
     for column in columns:
         table.add_column(column, justify="left" if column == "statistic" else "right")
     for row in benchmark_stats(args.stats_sizes):
@@ -570,12 +582,13 @@ def _bench_stats(args: argparse.Namespace) -> None:
         table.add_row(
             row.name,
             str(row.num_envs),
+            f"{1e3 * row.numba_seconds:.3f}",
             f"{1e3 * row.torch_seconds:.2f}",
             f"{1e3 * row.sklearn_seconds:.1f}{note}",
-            f"{row.speedup:.1f}x",
+            f"{row.speedup:.0f}x",
+            f"{row.torch_speedup:.1f}x",
             f"{1e3 * row.sklearn_default_seconds:.1f}{note}",
-            f"{row.speedup_default:.1f}x",
-            f"{row.num_envs / row.torch_seconds:,.0f}",
+            f"{row.num_envs / row.numba_seconds:,.0f}",
         )
     console.print(table)
     console.print(
@@ -588,34 +601,56 @@ def _bench_stats(args: argparse.Namespace) -> None:
 def _bench_env(args: argparse.Namespace) -> None:
     rows = benchmark_pettingzoo(args.scenario, actions=args.actions)
     table = Table(title=f"PettingZoo step on {args.scenario} (B = 1, {args.actions} actions)")
-    for column in ("stats backend", "ms/step", "steps/s"):
-        table.add_column(column, justify="left" if column == "stats backend" else "right")
+    for column in ("backend", "ms/step", "steps/s", "x paper pipeline"):
+        table.add_column(column, justify="left" if column == "backend" else "right")
+    paper = next(row for row in rows if row.name == "paper pipeline")
     for row in rows:
         table.add_row(
-            row.name.split()[-1],
-            f"{1e3 * row.seconds / row.steps:.2f}",
+            row.name,
+            f"{1e3 * row.seconds / row.steps:.3f}",
             f"{row.env_steps_per_second:,.0f}",
+            f"{paper.seconds / row.seconds:.1f}x",
         )
     console.print(table)
-    ratio = rows[1].seconds / rows[0].seconds
-    console.print(f"torch backend is {ratio:.1f}x faster than the scikit-learn backend")
+    console.print(
+        "paper pipeline: the torch engine with scikit-learn fitting every mixture and k-means "
+        "single-threaded (numpy + scikit-learn, as in the paper, which reports 25 ms)."
+    )
     table = Table(
         title=f"native TorchRL env on {args.scenario}: full decision step, {args.actions} actions"
     )
-    for column in ("B", "env-steps/s", "ms/step", "memory MiB"):
-        table.add_column(column, justify="right")
-    for row in benchmark_torchrl(args.scenario, args.env_sizes, actions=args.actions):
-        table.add_row(
-            str(row.num_envs),
-            f"{row.env_steps_per_second:,.0f}",
-            f"{1e3 * row.seconds / row.steps:.1f}",
-            f"{row.memory_mib:.0f}",
-        )
+    for column in ("backend", "B", "env-steps/s", "ms/step", "memory MiB"):
+        table.add_column(column, justify="left" if column == "backend" else "right")
+    for backend in args.backends:
+        for row in benchmark_torchrl(
+            args.scenario, args.env_sizes, actions=args.actions, backend=backend
+        ):
+            table.add_row(
+                row.name,
+                str(row.num_envs),
+                f"{row.env_steps_per_second:,.0f}",
+                f"{1e3 * row.seconds / row.steps:.2f}",
+                f"{row.memory_mib:.0f}",
+            )
     console.print(table)
     console.print("memory: growth of the process's resident set while building and running.")
 
 
-BENCH_TARGETS = {"engine": _bench_engine, "stats": _bench_stats, "env": _bench_env}
+def _bench_compile(args: argparse.Namespace) -> None:
+    times = benchmark_compile(args.scenario)
+    console.print(
+        f"numba kernels, fresh process to its first steps (B = 1 and 64): "
+        f"{times['cold']:.1f} s compiling into an empty cache, {times['cached']:.1f} s "
+        "with the cache it wrote (what every later process pays)"
+    )
+
+
+BENCH_TARGETS = {
+    "compile": _bench_compile,
+    "engine": _bench_engine,
+    "stats": _bench_stats,
+    "env": _bench_env,
+}
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -738,7 +773,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     play.set_defaults(func=_play)
 
-    bench = sub.add_parser("bench", help="benchmarks: engine step, swarm statistics")
+    bench = sub.add_parser(
+        "bench", help="benchmarks: kernel compile time, engine step, statistics, env views"
+    )
     bench.add_argument("target", nargs="?", default="all", choices=["all", *BENCH_TARGETS])
     bench.add_argument("--scenario", default="paper_s1")
     bench.add_argument("--stats-sizes", type=positive_int, nargs="+", default=[1, 1024])
@@ -757,6 +794,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--worst-case", action="store_true", help="also time swarms that overlap for the whole run"
     )
     bench.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    bench.add_argument(
+        "--backends",
+        nargs="+",
+        choices=["numba", "torch"],
+        default=["numba", "torch"],
+        help="engine and TorchRL rows for these backends (side by side in one run)",
+    )
     bench.set_defaults(func=_bench)
 
     train = sub.add_parser("train", help="train the TD3 commander through a curriculum")

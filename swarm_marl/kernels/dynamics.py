@@ -2,7 +2,11 @@
 
 Computed in float64: the closed form of `swarm_marl.core.dynamics` (chord
 `v dt cos(θ + ω dt/2) sinc(ω dt/2)` per substep, speed and turn rate clipped each
-substep), so it agrees with the float32 torch rollout to float32 rounding.
+substep), so it agrees with the float32 torch rollout to float32 rounding. The heading's
+cosine and sine are rotated by each half-turn (angle addition) rather than recomputed,
+and for the small half-turns of the paper's limits (|ω dt/2| <= 0.05) sin, cos and sinc
+come from their Taylor series (first omitted terms below 1e-16): one cos and one sin
+per unit and step instead of three transcendentals per substep.
 """
 
 from __future__ import annotations
@@ -12,6 +16,7 @@ import math
 import numpy as np
 from numba import njit
 
+_SERIES_LIMIT = 0.05  # |ω dt / 2| up to which sin, cos and sinc come from their series
 # Packed dynamics limits: the order of `dynamics_params`.
 DT, SUBSTEPS, V_MIN, V_MAX, OMEGA_MAX, U_V_MAX, U_OMEGA_MAX = range(7)
 
@@ -61,17 +66,28 @@ def rollout_unit(state, control, params, xs, ys, final) -> tuple[float, float]:
     w0 = _clip(float(state[4]), -omega_max, omega_max)
     xs[0], ys[0] = x, y
     v, w = v0, w0
+    small = omega_max * dt * 0.5 <= _SERIES_LIMIT
+    cos_t, sin_t = math.cos(theta), math.sin(theta)  # heading, rotated substep by substep
     for k in range(1, steps + 1):
         v = _clip(v0 + u_v * (k * dt), v_min, v_max)
         w = _clip(w0 + u_w * (k * dt), -omega_max, omega_max)
-        turn = w * dt
-        half = 0.5 * turn
-        sinc = math.sin(half) / half if half != 0.0 else 1.0
+        half = 0.5 * w * dt
+        if small:  # series: exact to float64 rounding for |half| <= 0.05
+            h2 = half * half
+            sinc = 1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)))
+            cos_h = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)))
+            sin_h = half * sinc
+        else:
+            sin_h, cos_h = math.sin(half), math.cos(half)
+            sinc = sin_h / half if half != 0.0 else 1.0
+        # mid-substep heading θ + ω dt / 2, then the end heading θ + ω dt
+        cos_m = cos_t * cos_h - sin_t * sin_h
+        sin_m = sin_t * cos_h + cos_t * sin_h
         chord = sinc * v * dt
-        mid = theta + half
-        x += math.cos(mid) * chord
-        y += math.sin(mid) * chord
-        theta += turn
+        x += cos_m * chord
+        y += sin_m * chord
+        cos_t, sin_t = cos_m * cos_h - sin_m * sin_h, sin_m * cos_h + cos_m * sin_h
+        theta += 2.0 * half
         xs[k], ys[k] = x, y
     final[0], final[1], final[2], final[3], final[4] = x, y, wrap_angle(theta), v, w
     max_speed = max(v0, v)
@@ -79,5 +95,5 @@ def rollout_unit(state, control, params, xs, ys, final) -> tuple[float, float]:
     half_turn = max_turn_rate * 0.5 * dt
     second_difference = (abs(u_v) + max_speed * max_turn_rate) * dt * dt + max_speed * (
         half_turn * half_turn
-    ) * (dt / 6.0)
-    return max_speed, second_difference * (steps * steps / 8.0)
+    ) * dt * (1.0 / 6.0)
+    return max_speed, second_difference * (steps * steps * 0.125)

@@ -69,16 +69,22 @@ def _fit_side(
         )  # fmt: skip
     k = weights.shape[0]
     v_max, omega_max = np.float32(params[V_MAX]), params[OMEGA_MAX]
+    unit = np.zeros((n, 3))  # [v cos θ / v_max, v sin θ / v_max, ω / ω_max] per unit
+    for i in range(n):
+        if alive[i]:
+            speed = float(state[i, 3] / v_max)
+            unit[i, 0] = speed * math.cos(state[i, 2])
+            unit[i, 1] = speed * math.sin(state[i, 2])
+            unit[i, 2] = state[i, 4] / omega_max
     for j in range(k):
         mass = vx = vy = w = 0.0
         for i in range(n):
             r = resp[i, j]
             if r != 0.0:
-                speed = float(state[i, 3] / v_max)
                 mass += r
-                vx += r * speed * math.cos(state[i, 2])
-                vy += r * speed * math.sin(state[i, 2])
-                w += r * (state[i, 4] / omega_max)
+                vx += r * unit[i, 0]
+                vy += r * unit[i, 1]
+                w += r * unit[i, 2]
         if mass > 0.0:
             motion[j, 0], motion[j, 1], motion[j, 2] = vx / mass, vy / mass, w / mass
         else:
