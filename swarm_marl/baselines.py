@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import torch
 
-from swarm_marl.adversaries import heading_towards, steer
-from swarm_marl.core.dynamics import wrap_angle
+from swarm_marl.adversaries import heading_of, heading_towards, steer
+from swarm_marl.core.dynamics import OMEGA, THETA, V, wrap_angle
+from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.stats import kmeans
 
@@ -28,14 +29,15 @@ def pursuit_controls(engine: SwarmEngagement, speed: float | None = None) -> tor
     Units with no adversary left hold their heading. `speed` defaults to v_max.
     """
     limits = engine.config.dynamics
-    own, other = engine.commander_state[..., :2], engine.adversary_state[..., :2]
-    distance = torch.cdist(own, other).masked_fill_(~engine.adversary_alive[:, None, :], torch.inf)
+    commander, adversary = engine.sides["commander"], engine.sides["adversary"]
+    own, other = commander.state[..., POSITION], adversary.state[..., POSITION]
+    distance = torch.cdist(own, other).masked_fill_(~adversary.alive[:, None, :], torch.inf)
     nearest = distance.argmin(dim=-1)  # (B, Nc)
     target = torch.gather(other, 1, nearest[..., None].expand(-1, -1, 2))
     heading = heading_towards(own, target)
-    none_left = ~engine.adversary_alive.any(dim=1, keepdim=True)
-    heading = torch.where(none_left, engine.commander_state[..., 2], heading)
-    return steer(engine.commander_state, heading, limits.v_max if speed is None else speed, limits)
+    none_left = ~adversary.alive.any(dim=1, keepdim=True)
+    heading = torch.where(none_left, commander.state[..., THETA], heading)
+    return steer(commander.state, heading, limits.v_max if speed is None else speed, limits)
 
 
 def idle_controls(engine: SwarmEngagement) -> torch.Tensor:
@@ -81,9 +83,11 @@ class HeuristicCommander:
     def __call__(self, engine: SwarmEngagement) -> torch.Tensor:
         cfg = engine.config
         limits, groups_max = cfg.dynamics, cfg.action.max_groups
-        if "adversary" not in engine.observer.latest:
+        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
+        fit = engine.latest_fit("adversary")
+        if fit is None:
             engine.observe()
-        fit = engine.observer.latest["adversary"].fit
+            fit = engine.latest_fit("adversary")
         scale = torch.tensor([cfg.map.width, cfg.map.height], device=engine.device)
         target_mean = fit.means * scale  # (B, K, 2) metres
         target_spread = torch.sqrt(
@@ -91,7 +95,7 @@ class HeuristicCommander:
         )  # (B, K) metres, largest axis
         valid = fit.weights > self.min_weight  # (B, K)
         # Few attackers left: chase each one with its own group instead of the mixture.
-        few = engine.adversary_alive.sum(1) <= groups_max  # (B,)
+        few = adversary.alive.sum(1) <= groups_max  # (B,)
         if bool(few.any()):
             target_mean, target_spread, valid = _individual_targets(
                 engine, few, target_mean, target_spread, valid, groups_max
@@ -100,18 +104,16 @@ class HeuristicCommander:
 
         # Predict the decoder's groups: the same k-means features and warm start (exact
         # where the decoder warm-starts; a cold k-means++ of our own elsewhere).
-        controller = engine.group_controller
-        features = controller.features(engine.commander_state)
-        alive = engine.commander_alive
+        alive = commander.alive
         k = torch.minimum(count, alive.sum(1).clamp_min(1))
-        init, warm = controller.warm_start("commander", k, features, alive)
+        features, init, warm = engine.group_warm_start("commander", k)
         clusters = kmeans(features, k, alive, init=init, warm=warm, seed=self.seed)
         slot_of_cluster = self._west_to_east(clusters.centroids, k)
         slot = torch.gather(slot_of_cluster, 1, clusters.labels)  # (B, N)
-        group_state = _group_means(engine.commander_state, alive, slot, groups_max)
+        group_state = _group_means(commander.state, alive, slot, groups_max)
 
         target = self._assign(group_state["position"], target_mean, valid, count, groups_max)
-        attack_velocity = _mean_velocity(engine.adversary_state, engine.adversary_alive)
+        attack_velocity = _mean_velocity(adversary.state, adversary.alive)
         distance = (target - group_state["position"]).norm(dim=-1)
         closing = limits.v_max + attack_velocity.norm(dim=-1, keepdim=True)
         intercept = target + attack_velocity[:, None] * (distance / closing)[..., None]
@@ -169,9 +171,10 @@ class HeuristicCommander:
 def _individual_targets(engine, few, target_mean, target_spread, valid, groups_max):
     """Where `few` attackers remain, make each alive attacker a target of its own."""
     num_envs = engine.num_envs
-    alive = engine.adversary_alive
+    adversary = engine.sides["adversary"]
+    alive = adversary.alive
     order = torch.argsort((~alive).to(torch.int8), dim=1, stable=True)[:, :groups_max]
-    positions = torch.gather(engine.adversary_state[..., :2], 1, order[..., None].expand(-1, -1, 2))
+    positions = torch.gather(adversary.state[..., POSITION], 1, order[..., None].expand(-1, -1, 2))
     exists = torch.gather(alive, 1, order)  # (B, G')
     width = max(target_mean.shape[1], positions.shape[1])
 
@@ -201,21 +204,19 @@ def _group_means(state, alive, slot, groups) -> dict[str, torch.Tensor]:
     one_hot = torch.nn.functional.one_hot(slot.clamp(0, groups - 1), groups).float()
     one_hot = one_hot * alive[..., None].float()  # (B, N, G)
     size = one_hot.sum(1).clamp_min(1.0)  # (B, G)
-    position = (one_hot.transpose(1, 2) @ state[..., :2]) / size[..., None]
-    heading_vector = torch.stack([torch.cos(state[..., 2]), torch.sin(state[..., 2])], -1)
-    mean_heading = torch.atan2(*(one_hot.transpose(1, 2) @ heading_vector).unbind(-1)[::-1])
-    speed = (one_hot.transpose(1, 2) @ state[..., 3:5]) / size[..., None]  # v, ω
+    position = (one_hot.transpose(1, 2) @ state[..., POSITION]) / size[..., None]
+    heading_vector = heading_vectors(state[..., THETA])
+    mean_heading = heading_of(one_hot.transpose(1, 2) @ heading_vector)
+    speed = (one_hot.transpose(1, 2) @ state[..., V : OMEGA + 1]) / size[..., None]  # v, ω
     unit = torch.cat([position, wrap_angle(mean_heading)[..., None], speed], dim=-1)
-    offset = state[:, :, None, :2] - position[:, None]  # (B, N, G, 2)
+    offset = state[:, :, None, POSITION] - position[:, None]  # (B, N, G, 2)
     spread = torch.sqrt((one_hot[..., None] * offset**2).sum((1, 3)) / size)
     return {"position": position, "unit": unit, "spread": spread}
 
 
 def _mean_velocity(state: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
     """(B, 2) mean velocity vector of the alive units."""
-    velocity = state[..., 3:4] * torch.stack(
-        [torch.cos(state[..., 2]), torch.sin(state[..., 2])], -1
-    )
+    velocity = state[..., V, None] * heading_vectors(state[..., THETA])
     weight = alive.float()[..., None]
     return (velocity * weight).sum(1) / weight.sum(1).clamp_min(1.0)
 

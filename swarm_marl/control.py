@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import torch
 
 from swarm_marl.config import ScenarioConfig
+from swarm_marl.core.dynamics import THETA, V
+from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import get_backend
 
@@ -118,14 +120,16 @@ class GroupController:
 
     def features(self, state: torch.Tensor) -> torch.Tensor:
         """(B, N, D) what k-means clusters on."""
-        positions = state[..., :2] / self.position_scale
+        positions = state[..., POSITION] / self.position_scale
         if self.config.action.group_features == "positions":
             return positions
         v_max = self.config.dynamics.v_max
-        velocity = torch.stack([torch.cos(state[..., 2]), torch.sin(state[..., 2])], -1)
+        velocity = heading_vectors(state[..., THETA])
         # Velocities (as a fraction of v_max) weigh a tenth of the normalised positions, so
         # they split co-located units flying apart without overriding where units are.
-        return torch.cat([positions, velocity * (state[..., 3:4] / v_max) * VELOCITY_WEIGHT], -1)
+        return torch.cat(
+            [positions, velocity * (state[..., V, None] / v_max) * VELOCITY_WEIGHT], -1
+        )
 
     def decode(
         self,

@@ -51,10 +51,10 @@ class ScriptedDriver(Driver):
         self.strategy = strategy
 
     def reset(self, engine: SwarmEngagement, env_ids: torch.Tensor) -> None:
-        self.strategy.reset(env_ids, engine.adversary_view(), engine.adversary_rng)
+        self.strategy.reset(env_ids, engine.adversary_view(), engine.sides[self.side].rng)
 
     def step(self, engine: SwarmEngagement) -> Step:
-        return self.strategy.controls(engine.adversary_view(), engine.adversary_rng), None
+        return self.strategy.controls(engine.adversary_view(), engine.sides[self.side].rng), None
 
 
 def _observation(engine: SwarmEngagement, side: str) -> torch.Tensor:
@@ -104,7 +104,7 @@ class PoolDriver(Driver):
         picked = torch.searchsorted(self.cumulative.to(draw.device), draw)
         self.member_of[env_ids] = picked.clamp(max=len(self.members) - 1)
         for strategy in self.strategies.values():
-            strategy.reset(env_ids, engine.adversary_view(), engine.adversary_rng)
+            strategy.reset(env_ids, engine.adversary_view(), engine.sides["adversary"].rng)
 
     def step(self, engine: SwarmEngagement) -> Step:
         observation = _observation(engine, self.side)
@@ -120,7 +120,7 @@ class PoolDriver(Driver):
         decoded = engine.decode(self.side, action)
         controls = decoded.controls
         for index, strategy in self.strategies.items():  # all of them, every step: same draws
-            scripted = strategy.controls(engine.adversary_view(), engine.adversary_rng)
+            scripted = strategy.controls(engine.adversary_view(), engine.sides["adversary"].rng)
             controls = torch.where((self.member_of == index)[:, None, None], scripted, controls)
         return controls, decoded
 

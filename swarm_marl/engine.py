@@ -533,5 +533,62 @@ class SwarmEngagement:
         """(B, N, 2) zero controls for `side` (units keep their speed and turn rate)."""
         return torch.zeros(self.num_envs, self.sides[side].num_units, 2, device=self.device)
 
+    # ------------------------------------------------------------------ for the views
+    def clear_decoded(self) -> None:
+        """Forget every side's latest decoded group action (`groups(side)` is None again).
+
+        For a view's full reset; a partial reset keeps the other environments' groups.
+        """
+        self.last_decoded = {}
+
+    def group_warm_start(
+        self, side: str, k: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None, torch.Tensor | None]:
+        """What `side`'s next decode would cluster its units with into (B,) `k` groups.
+
+        Returns the (B, N, D) k-means features of its units and the decoder's warm start
+        `(init, warm)` (`GroupController.warm_start`; None, None where it starts cold),
+        so a caller can predict the groups the decoder will form.
+        """
+        units = self.sides[side]
+        features = self.group_controller.features(units.state)
+        init, warm = self.group_controller.warm_start(side, k, features, units.alive)
+        return features, init, warm
+
+    def step_state(self) -> dict[str, Any]:
+        """Everything a decision step changes per environment, as (B, ...) tensors.
+
+        Units (state, alive) per side, step counts, episode totals, random stream
+        states, and what observations, pictures and infos show: the last observations,
+        decoded actions and mixture fits (with the observer's warm starts). Not the
+        decoders' group memory nor strategy memory. The tensors are the engine's own
+        (except the stream states): copy them to keep them. `load_step_state` puts a
+        (possibly row-merged) copy back.
+        """
+        return {
+            "sides": {name: {"state": s.state, "alive": s.alive} for name, s in self.sides.items()},
+            "step_count": self.step_count,
+            "episode_totals": dict(self.episode_totals),
+            "random": [stream.get_state() for stream in self.random_streams],
+            "last_observations": dict(self.last_observations),
+            "last_decoded": dict(self.last_decoded),
+            "latest": dict(self.observer.latest),
+            "previous": dict(self.observer._previous),
+        }
+
+    def load_step_state(self, saved: Mapping[str, Any]) -> None:
+        """Set what `step_state` returned (the same structure) as the engine's state."""
+        for name, units in saved["sides"].items():
+            self.sides[name].state = units["state"]
+            self.sides[name].alive = units["alive"]
+        self.step_count = saved["step_count"]
+        self.episode_totals = saved["episode_totals"]
+        for stream, state in zip(self.random_streams, saved["random"], strict=True):
+            stream.set_state(state)
+        self.last_observations = saved["last_observations"]
+        self.last_decoded = saved["last_decoded"]
+        self.observer.latest = saved["latest"]
+        self.observer._previous = saved["previous"]
+
 
 __all__ = ["COUNTER_KEYS", "StepOutcome", "SwarmEngagement"]

@@ -100,6 +100,7 @@ def play_episodes(
         lost = torch.where(ended, totals["lost"].float(), lost)
         steps = torch.where(ended, engine.step_count.float(), steps)
         running &= ~ended
+    num_attackers = engine.sides["adversary"].num_units
     return EpisodeFigures(
-        steps, returns, eliminated, leaked, lost, engine.num_adversary_units, adversary_returns
+        steps, returns, eliminated, leaked, lost, num_attackers, adversary_returns
     )

@@ -14,7 +14,13 @@ import torch
 from torch import nn
 
 from swarm_marl.config import ScenarioConfig
-from swarm_marl.observation import observation_size
+from swarm_marl.observation import (
+    COMPONENT_COVARIANCE,
+    COMPONENT_MEAN,
+    MIXTURE_FIELDS,
+    observation_layout,
+    observation_size,
+)
 
 
 class ObservationEncoder(nn.Module):
@@ -29,15 +35,16 @@ class ObservationEncoder(nn.Module):
 
     def __init__(self, config: ScenarioConfig) -> None:
         super().__init__()
-        k = config.observation.n_components
         size = observation_size(config)
         is_cov = torch.zeros(size, dtype=torch.bool)
         scale = torch.ones(size)
-        for block in range(2 * k):
-            start = 6 * block
-            scale[start : start + 2] = 2.0
-            is_cov[start + 2 : start + 6] = True
-            scale[start + 2 : start + 6] = 4.0
+        layout = observation_layout(config)
+        for part in ("own_mixture", "other_mixture"):
+            fields = len(MIXTURE_FIELDS)
+            components = scale[layout[part]].view(-1, fields)  # views into the buffers
+            components[:, COMPONENT_MEAN] = 2.0
+            components[:, COMPONENT_COVARIANCE] = 4.0
+            is_cov[layout[part]].view(-1, fields)[:, COMPONENT_COVARIANCE] = True
         self.register_buffer("is_cov", is_cov)
         self.register_buffer("scale", scale)
         self.size = size

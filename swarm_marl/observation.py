@@ -1,6 +1,7 @@
 """Observations: Gaussian-mixture summaries of both swarms (paper §III.A, Eq. rlstate).
 
-Layout of one side's vector (own swarm first, then the other swarm):
+Layout of one side's vector (own swarm first, then the other swarm; the slice of each
+part is `observation_layout(config)[name]`, the one place that defines it):
 
 * paper part, 2 × 6K numbers (K = `observation.n_components`, 3 by default → 36):
   per swarm, per component `[μx, μy, σxx, σxy, σyx, σyy]`;
@@ -33,16 +34,48 @@ import torch
 
 from swarm_marl.config import ScenarioConfig
 from swarm_marl.core.dynamics import OMEGA, THETA, V
+from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import GaussianMixtureFit, get_backend
 from swarm_marl.stats.mixture import responsibilities
 
+MIXTURE_FIELDS = ("mean_x", "mean_y", "cov_xx", "cov_xy", "cov_yx", "cov_yy")
+"""One component's numbers in a swarm's mixture block (K of these in a row)."""
+COMPONENT_MEAN, COMPONENT_COVARIANCE = slice(0, 2), slice(2, 6)  # within MIXTURE_FIELDS
+MOTION_FIELDS = ("vx", "vy", "omega")
+"""One component's numbers in a motion block: v cos θ / v_max, v sin θ / v_max, ω / ω_max."""
+
+
+def observation_layout(config: ScenarioConfig) -> dict[str, slice]:
+    """Where each part of one side's observation vector lies, in vector order.
+
+    `own_mixture`, `other_mixture`: K × `MIXTURE_FIELDS` each; with the extended
+    layout then `own_weights`, `other_weights` (K each), `own_alive`, `other_alive`
+    (alive fractions), `time_left` (one each), `own_motion`, `other_motion`
+    (K × `MOTION_FIELDS` each). The slices tile the vector without gaps.
+    """
+    k = config.observation.n_components
+    sizes = {"own_mixture": len(MIXTURE_FIELDS) * k, "other_mixture": len(MIXTURE_FIELDS) * k}
+    if config.observation.layout == "extended":
+        sizes.update(
+            own_weights=k,
+            other_weights=k,
+            own_alive=1,
+            other_alive=1,
+            time_left=1,
+            own_motion=len(MOTION_FIELDS) * k,
+            other_motion=len(MOTION_FIELDS) * k,
+        )
+    layout, start = {}, 0
+    for name, size in sizes.items():
+        layout[name] = slice(start, start + size)
+        start += size
+    return layout
+
 
 def observation_size(config: ScenarioConfig) -> int:
     """Length of one side's observation vector."""
-    k = config.observation.n_components
-    paper = 2 * 6 * k
-    return paper if config.observation.layout == "paper" else paper + 8 * k + 3
+    return max(part.stop for part in observation_layout(config).values())
 
 
 def position_scale(config: ScenarioConfig) -> tuple[float, float]:
@@ -60,17 +93,20 @@ def observation_bounds(config: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
     width, height = position_scale(config)
     margin = config.map.out_of_bounds_margin
     bx, by = 0.5 + margin / width, 0.5 + margin / height  # alive units stay within these
-    reg = _reg_covar(config)
-    k = config.observation.n_components
-    cov_high = max(bx, by) ** 2 + reg
-    low_component = [-bx, -by, 0.0, -cov_high, -cov_high, 0.0]
-    high_component = [bx, by, cov_high, cov_high, cov_high, cov_high]
-    low = low_component * (2 * k)
-    high = high_component * (2 * k)
-    if config.observation.layout == "extended":
-        low += [0.0] * (2 * k + 3) + [-1.0] * (6 * k)
-        high += [1.0] * (2 * k + 3) + [1.0] * (6 * k)
-    return np.asarray(low, dtype=np.float32), np.asarray(high, dtype=np.float32)
+    cov_high = max(bx, by) ** 2 + _reg_covar(config)
+    bounds = {  # (low, high) of one element, or of one component's MIXTURE_FIELDS
+        "mixture": ([-bx, -by, 0.0, -cov_high, -cov_high, 0.0], [bx, by, *[cov_high] * 4]),
+        "weights": ([0.0], [1.0]),
+        "alive": ([0.0], [1.0]),
+        "time_left": ([0.0], [1.0]),
+        "motion": ([-1.0], [1.0]),
+    }
+    low, high = (np.empty(observation_size(config), np.float32) for _ in range(2))
+    for part, where in observation_layout(config).items():
+        part_low, part_high = bounds[part.removeprefix("own_").removeprefix("other_")]
+        repeat = (where.stop - where.start) // len(part_low)
+        low[where], high[where] = np.tile(part_low, repeat), np.tile(part_high, repeat)
+    return low, high
 
 
 @dataclass
@@ -99,6 +135,7 @@ class SwarmObserver:
         self.rng = rng
         self.backend = get_backend(config.stats_backend)
         self.scale = torch.tensor(position_scale(config), device=device)
+        self.layout = observation_layout(config)
         self.reg_covar = _reg_covar(config)
         self.low, self.high = (
             torch.as_tensor(b, device=device) for b in observation_bounds(config)
@@ -127,7 +164,7 @@ class SwarmObserver:
         others' latest fit as it is - for partial resets between steps.
         """
         cfg = self.config.observation
-        points = state[..., :2] / self.scale
+        points = state[..., POSITION] / self.scale
         options = dict(tol=cfg.tol, max_iter=cfg.max_iter, reg_covar=self.reg_covar)
         previous = self._previous[side]
         warm = self._warm if previous is not None else torch.zeros_like(self._warm)
@@ -159,10 +196,9 @@ class SwarmObserver:
         if resp is None:
             resp = responsibilities(fit, points, alive)
         limits = self.config.dynamics
-        speed = state[..., V] / limits.v_max
-        heading = state[..., THETA]
-        unit_motion = torch.stack(
-            [speed * torch.cos(heading), speed * torch.sin(heading), state[..., OMEGA]], -1
+        speed = state[..., V, None] / limits.v_max
+        unit_motion = torch.cat(
+            [speed * heading_vectors(state[..., THETA]), state[..., OMEGA, None]], -1
         ) * state.new_tensor([1.0, 1.0, 1.0 / limits.omega_max])
         mass = resp.sum(1)[..., None]  # (B, K, 1)
         total = resp.transpose(1, 2) @ unit_motion  # (B, K, 3)
@@ -204,18 +240,19 @@ class SwarmObserver:
         return {side: self._vector(a, b, time_left) for side, (a, b) in views.items()}
 
     def _vector(self, own: SwarmSummary, other: SwarmSummary, time_left: torch.Tensor):
-        parts = [own.flat(), other.flat()]
+        """(B, D) one side's observation, its parts in `observation_layout` order."""
+        parts = {"own_mixture": own.flat(), "other_mixture": other.flat()}
         if self.config.observation.layout == "extended":
-            parts += [
-                own.fit.weights,
-                other.fit.weights,
-                own.alive_fraction[:, None],
-                other.alive_fraction[:, None],
-                time_left[:, None],
-                own.motion.flatten(1),
-                other.motion.flatten(1),
-            ]
-        vector = torch.cat(parts, dim=1).to(torch.float32)
+            parts.update(
+                own_weights=own.fit.weights,
+                other_weights=other.fit.weights,
+                own_alive=own.alive_fraction[:, None],
+                other_alive=other.alive_fraction[:, None],
+                time_left=time_left[:, None],
+                own_motion=own.motion.flatten(1),
+                other_motion=other.motion.flatten(1),
+            )
+        vector = torch.cat([parts[name] for name in self.layout], dim=1).to(torch.float32)
         vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
         return torch.maximum(torch.minimum(vector, self.high), self.low)
 

@@ -10,8 +10,7 @@ from swarm_marl.core.dynamics import OMEGA, THETA, V, wrap_angle
 
 def heading_towards(positions: torch.Tensor, targets: torch.Tensor) -> torch.Tensor:
     """Heading (..., ) from (..., 2) positions to (..., 2) targets (broadcasting)."""
-    delta = targets - positions
-    return torch.atan2(delta[..., 1], delta[..., 0])
+    return heading_of(targets - positions)
 
 
 def heading_of(vectors: torch.Tensor) -> torch.Tensor:

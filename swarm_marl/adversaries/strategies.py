@@ -14,13 +14,8 @@ from swarm_marl.adversaries.base import (
     register_strategy,
 )
 from swarm_marl.adversaries.steering import heading_of, steer, unit_vectors
+from swarm_marl.core.geometry import POSITION, masked_centroid
 from swarm_marl.core.rng import BatchRandom
-
-
-def _masked_centroid(points: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
-    """(B, 2) mean of alive (B, N, 2) points (origin when none are alive)."""
-    weights = alive.to(points.dtype)[..., None]
-    return (points * weights).sum(1) / weights.sum(1).clamp_min(1.0)
 
 
 class CruiseParams(StrategyParams):
@@ -72,8 +67,8 @@ class Spread(AttackStrategy):
                 p.converge_distance, limits, parallel,
             )  # fmt: skip
             return torch.from_numpy(controls)
-        position = view.own[..., :2]
-        centroid = _masked_centroid(position, view.own_alive)  # (B, 2)
+        position = view.own[..., POSITION]
+        centroid = masked_centroid(position, view.own_alive)  # (B, 2)
         axis = unit_vectors(view.asset - centroid)  # (B, 2) direction of the attack
         lateral_axis = torch.stack([-axis[:, 1], axis[:, 0]], dim=-1)
         lateral = ((position - centroid[:, None]) * lateral_axis[:, None]).sum(-1)  # (B, Na)
@@ -118,7 +113,7 @@ class Waves(AttackStrategy):
         if len(self.scenario.adversary.spawn) > 1:
             wave = (view.group_id % self.params.num_waves).expand(len(env_ids), -1)
         else:
-            distance = (view.own[env_ids, :, :2] - view.asset).norm(dim=-1)
+            distance = (view.own[env_ids, :, POSITION] - view.asset).norm(dim=-1)
             rank = distance.argsort(dim=1).argsort(dim=1)
             wave = rank * self.params.num_waves // num_units
         self.wave[env_ids] = wave
@@ -148,8 +143,8 @@ class Clustered(AttackStrategy):
 
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
-        position = view.own[..., :2]
-        centroid = _masked_centroid(position, view.own_alive)  # (B, 2)
+        position = view.own[..., POSITION]
+        centroid = masked_centroid(position, view.own_alive)  # (B, 2)
         to_asset = view.asset - centroid
         ahead = to_asset.norm(dim=-1, keepdim=True).clamp(max=p.rally_distance)
         rally = centroid + unit_vectors(to_asset) * ahead
@@ -171,9 +166,9 @@ class Evasive(AttackStrategy):
 
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
-        position = view.own[..., :2]
+        position = view.own[..., POSITION]
         advance = unit_vectors(view.asset - position)
-        defenders = view.opponent[..., :2]
+        defenders = view.opponent[..., POSITION]
         distance = torch.cdist(position, defenders)  # (B, Na, Nc)
         distance = distance.masked_fill(~view.opponent_alive[:, None, :], torch.inf)
         nearest_distance, nearest = distance.min(dim=-1)

@@ -82,13 +82,12 @@ INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive
 def episode_info(engine: SwarmEngagement, side: str = "commander", env: int = 0) -> dict[str, int]:
     """Numeric infos with fixed keys (`INFO_KEYS`): episode totals, alive counts, groups."""
     totals = engine.episode_totals
-    decoded = engine.last_decoded.get(side)
+    decoded = engine.groups(side)
     return {
         "eliminated": int(totals["eliminated"][env]),
         "leaked": int(totals["leaked"][env]),
         "lost": int(totals["lost"][env]),
-        "commander_alive": int(engine.commander_alive[env].sum()),
-        "adversary_alive": int(engine.adversary_alive[env].sum()),
+        **{f"{name}_alive": int(units.alive[env].sum()) for name, units in engine.sides.items()},
         "groups": int(decoded.group_count[env]) if decoded is not None else 0,
         "step": int(engine.step_count[env]),
     }

@@ -67,7 +67,7 @@ class CommanderEnv(gymnasium.Env):
         seed = optional_seed(seed)  # before Gymnasium's own check, which refuses numpy ints
         super().reset(seed=seed)
         self.engine.reset(seed=seed)
-        self.engine.last_decoded = {}
+        self.engine.clear_decoded()
         self._needs_reset = False
         return self.engine.observe()["commander"][0].numpy(), self._info()
 

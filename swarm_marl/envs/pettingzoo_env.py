@@ -99,6 +99,8 @@ from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseWrapper
 
 from swarm_marl.config import ConfigError
+from swarm_marl.core.dynamics import OMEGA, THETA, V
+from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.envs.common import (
     ViewRenderer,
@@ -120,18 +122,14 @@ def unit_state_vector(engine: SwarmEngagement, env: int = 0) -> np.ndarray:
     cfg = engine.config
     scale = torch.tensor([cfg.map.width, cfg.map.height])
     rows = []
-    for state, alive in (
-        (engine.commander_state[env], engine.commander_alive[env]),
-        (engine.adversary_state[env], engine.adversary_alive[env]),
-    ):
-        state, alive = state.cpu(), alive.cpu()
+    for side in engine.sides.values():  # commander first
+        state, alive = side.state[env].cpu(), side.alive[env].cpu()
         features = torch.cat(
             [
-                state[:, :2] / scale,
-                torch.cos(state[:, 2:3]),
-                torch.sin(state[:, 2:3]),
-                state[:, 3:4] / cfg.dynamics.v_max,
-                state[:, 4:5] / cfg.dynamics.omega_max,
+                state[:, POSITION] / scale,
+                heading_vectors(state[:, THETA]),
+                state[:, V, None] / cfg.dynamics.v_max,
+                state[:, OMEGA, None] / cfg.dynamics.omega_max,
                 torch.ones_like(state[:, :1]),
             ],
             dim=1,
@@ -194,7 +192,7 @@ class SwarmEngagementEnv(ParallelEnv):
             agent: gymnasium.spaces.Box(-1.0, 1.0, (size,), dtype=np.float32)
             for agent in self.possible_agents
         }
-        units = self.engine.num_commander_units + self.engine.num_adversary_units
+        units = sum(side.num_units for side in self.engine.sides.values())
         self.state_space = gymnasium.spaces.Box(-1.1, 1.1, (units * STATE_FEATURES,), np.float32)
         self._renderer = ViewRenderer(render_mode, self.metadata["render_fps"])
         self._needs_reset = True
@@ -220,7 +218,7 @@ class SwarmEngagementEnv(ParallelEnv):
         self.engine.reset(seed=optional_seed(seed))
         self.agents = self.possible_agents[:]
         self._needs_reset = False
-        self.engine.last_decoded = {}
+        self.engine.clear_decoded()
         return self._observations(self.engine.observe()), self._infos()
 
     def step(self, actions: Mapping[str, Any]):

@@ -24,6 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Ellipse
 
+from swarm_marl.core.geometry import POSITION
 from swarm_marl.files import atomic_write
 
 GROUP_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b",
@@ -51,24 +52,26 @@ class FrameRenderer:
         ax.tick_params(labelsize=7)
         ax.add_patch(Circle(cfg.asset.position, cfg.asset.radius, color="#2ca02c", alpha=0.35))
 
-        commander = engine.commander_state[env].cpu().numpy()
-        commander_alive = engine.commander_alive[env].cpu().numpy()
-        adversary = engine.adversary_state[env].cpu().numpy()
-        adversary_alive = engine.adversary_alive[env].cpu().numpy()
-        decoded = engine.last_decoded.get("commander")
+        commander = engine.sides["commander"].state[env].cpu().numpy()
+        commander_alive = engine.sides["commander"].alive[env].cpu().numpy()
+        adversary = engine.sides["adversary"].state[env].cpu().numpy()
+        adversary_alive = engine.sides["adversary"].alive[env].cpu().numpy()
+        decoded = engine.groups("commander")
         slots = (
             decoded.slots[env].cpu().numpy()
             if decoded is not None
             else np.zeros(len(commander), dtype=int)
         )
         colours = [GROUP_COLOURS[max(s, 0) % len(GROUP_COLOURS)] for s in slots[commander_alive]]
-        ax.scatter(*commander[commander_alive, :2].T, s=9, c=colours, label="controlled")
-        ax.scatter(*adversary[adversary_alive, :2].T, s=9, c="black", marker="x", label="attackers")
+        ax.scatter(*commander[commander_alive, POSITION].T, s=9, c=colours, label="controlled")
+        ax.scatter(
+            *adversary[adversary_alive, POSITION].T, s=9, c="black", marker="x", label="attackers"
+        )
         scale = np.array([cfg.map.width, cfg.map.height])
         for side, colour in (("commander", "#1f3fbf"), ("adversary", "#d62728")):
-            summary = engine.observer.latest.get(side)
-            if summary is not None:
-                _draw_mixture(ax, summary.fit, env, scale, colour)
+            fit = engine.latest_fit(side)
+            if fit is not None:
+                _draw_mixture(ax, fit, env, scale, colour)
 
         totals = {key: int(value[env]) for key, value in engine.episode_totals.items()}
         groups = int(decoded.group_count[env]) if decoded is not None else 0

@@ -130,7 +130,7 @@ class SwarmTorchRLEnv(EnvBase):
             engine.reset(seed=seed)
         self._seeded = False  # a freshly seeded batch is reset already; use it as it is
         if mask is None:
-            engine.last_decoded = {}
+            engine.clear_decoded()  # a partial reset keeps the other envs' groups
         observations = engine.observe(env_ids=mask)
         false = torch.zeros(self.batch_size[0], 1, dtype=torch.bool, device=self.device)
         out = self._output(observations, false, false)
@@ -228,8 +228,7 @@ class SwarmTorchRLEnv(EnvBase):
             "eliminated": engine.episode_totals["eliminated"],
             "leaked": engine.episode_totals["leaked"],
             "lost": engine.episode_totals["lost"],
-            "commander_alive": engine.commander_alive.sum(1),
-            "adversary_alive": engine.adversary_alive.sum(1),
+            **{f"{name}_alive": side.alive.sum(1) for name, side in engine.sides.items()},
             "step": engine.step_count,
         }
         # copies: the engine updates some of these tensors in place
@@ -255,7 +254,7 @@ class SwarmTorchRLEnv(EnvBase):
 
     def _groups(self, side: str) -> torch.Tensor:
         """(B,) int64 groups `side` formed this step (0 at the start of an episode)."""
-        decoded = self.engine.last_decoded.get(side)
+        decoded = self.engine.groups(side)
         if decoded is None:
             return torch.zeros(self.batch_size[0], dtype=torch.int64, device=self.device)
         return torch.where(self.engine.step_count > 0, decoded.group_count, 0).to(torch.int64)
@@ -289,47 +288,20 @@ class SwarmTorchRLEnv(EnvBase):
 class FrozenRows:
     """The rows of finished environments, taken before a batched step and put back after.
 
-    Kept: unit states, alive masks, step counts, episode totals, random streams, and
-    what the environment's picture and infos show (last observations, decoded actions,
-    mixture fits). Strategy memory and k-means warm starts are not: the reset that must
-    come before such an environment moves again starts them afresh.
+    Kept: `engine.step_state()` - unit states, alive masks, step counts, episode totals,
+    random streams, and what the environment's picture and infos show (last
+    observations, decoded actions, mixture fits). Strategy memory and k-means warm
+    starts are not: the reset that must come before such an environment moves again
+    starts them afresh.
     """
 
     def __init__(self, engine: SwarmEngagement, rows: torch.Tensor) -> None:
         self.engine, self.rows = engine, rows
-        self.saved = _copy(self._parts())
-
-    def _parts(self) -> dict[str, Any]:
-        engine = self.engine
-        return {
-            "commander_state": engine.commander_state,
-            "adversary_state": engine.adversary_state,
-            "commander_alive": engine.commander_alive,
-            "adversary_alive": engine.adversary_alive,
-            "step_count": engine.step_count,
-            "episode_totals": dict(engine.episode_totals),
-            "random": [stream.get_state() for stream in engine.random_streams],
-            "last_observations": dict(engine.last_observations),
-            "last_decoded": dict(engine.last_decoded),
-            "latest": dict(engine.observer.latest),
-            "previous": dict(engine.observer._previous),
-        }
+        self.saved = _copy(engine.step_state())
 
     def restore(self) -> None:
-        engine = self.engine
-        merged = _keep_rows(self.rows, self.saved, self._parts())
-        engine.commander_state = merged["commander_state"]
-        engine.adversary_state = merged["adversary_state"]
-        engine.commander_alive = merged["commander_alive"]
-        engine.adversary_alive = merged["adversary_alive"]
-        engine.step_count = merged["step_count"]
-        engine.episode_totals = merged["episode_totals"]
-        for stream, state in zip(engine.random_streams, merged["random"], strict=True):
-            stream.set_state(state)
-        engine.last_observations = merged["last_observations"]
-        engine.last_decoded = merged["last_decoded"]
-        engine.observer.latest = merged["latest"]
-        engine.observer._previous = merged["previous"]
+        merged = _keep_rows(self.rows, self.saved, self.engine.step_state())
+        self.engine.load_step_state(merged)
 
 
 def _copy(value: Any) -> Any:

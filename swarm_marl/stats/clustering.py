@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import torch
 
+from swarm_marl.core.geometry import masked_centroid
 from swarm_marl.core.rng import GOLDEN, MASK32, BatchRandom
 
 
@@ -51,8 +52,7 @@ def as_cluster_counts(
 
 def masked_centre(points: torch.Tensor, alive: torch.Tensor) -> torch.Tensor:
     """(B, 1, D) mean of the alive points (origin where none is alive)."""
-    count = alive.sum(1, keepdim=True).clamp_min(1)
-    return ((points * alive[..., None]).sum(1) / count)[:, None]
+    return masked_centroid(points, alive)[:, None]
 
 
 def point_uniforms(points: torch.Tensor) -> torch.Tensor:
