@@ -27,7 +27,8 @@ def test_bad_override_is_a_clear_error_with_exit_code_2(capsys):
 
 def test_unknown_scenario_exit_code_2(capsys):
     assert main(["play", "paper_s7"]) == 2
-    assert "available: paper_easy" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "unknown scenario 'paper_s7'; available:" in out and "paper_easy, paper_s1" in out
 
 
 def test_bench_runs_small(capsys):
@@ -120,7 +121,7 @@ def test_bad_arguments_are_one_line_with_exit_code_2(argv, message, capsys):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["play", "paper_s7"], "unknown scenario 'paper_s7'; available: paper_easy"),
+        (["play", "paper_s7"], "unknown scenario 'paper_s7'; available: expended"),
         (["play", "--adversary", "kamikaze"], "unknown strategy 'kamikaze'; available:"),
         (["play", "--adversary", "external"], "adversary: 'external' needs a program"),
         (["eval", "heuristic", "--adversary", "external"], "adversary: 'external' needs"),
