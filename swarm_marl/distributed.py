@@ -17,16 +17,19 @@ a Ray option is used, and then `require_ray` names the extra if it is missing.
   a result is recorded once.
 
 What crosses the network per job (measured in `docs/scaling.md`): a payoff job sends its
-two policy files (tens of KiB each) and returns one JSON entry (< 1 KiB); a best response
-sends the opponent pool (its `*.pt` files) and, when resuming or warm-starting, the
-checkpoint and replay file, and returns its whole run folder (policy, checkpoint, replay
-file, metrics, plots).
+policy files (467 KiB for `td3_small`, 2.9 MiB for the paper network; once per batch
+through the object store) and returns one JSON entry (233 bytes); a best response sends
+the opponent pool (its `*.pt` files) and, when resuming or warm-starting, the checkpoint
+and replay file, and returns its whole run folder (policy, checkpoint, replay file,
+metrics, plots).
 """
 
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
+import math
 import os
 import socket
 import tempfile
@@ -103,7 +106,6 @@ def connect(config: RayConfig, what: str = "ray") -> bool:
             ray.init(
                 num_cpus=config.num_cpus or os.cpu_count(),
                 include_dashboard=False,
-                _node_ip_address="127.0.0.1",  # a private instance: loopback only
                 log_to_driver=False,
             )
             return True
@@ -135,12 +137,13 @@ class StagedJob:
     """
 
     job: dict[str, Any]
-    files: dict[str, bytes] = field(default_factory=dict)
+    files: dict[str, Any] = field(default_factory=dict)
+    """Bytes, or a Ray object reference to them (files shared by many tasks)."""
     origins: dict[str, str] = field(default_factory=dict)
 
     @property
     def input_bytes(self) -> int:
-        return sum(len(data) for data in self.files.values())
+        return sum(len(data) for data in self.files.values() if isinstance(data, bytes))
 
 
 class _Stager:
@@ -266,6 +269,8 @@ def run_staged(staged: StagedJob, hook: WorkerHook | None = None) -> dict[str, b
     with tempfile.TemporaryDirectory(prefix="swarm-marl-job-") as folder:
         root = Path(folder).resolve()
         for name, data in staged.files.items():
+            if not isinstance(data, bytes):  # shared through the object store
+                data = require_ray("a staged job").get(data)
             target = root / _safe_relative(name)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(data)
@@ -320,13 +325,32 @@ def run_job_staged_here(job: Job, hook: WorkerHook | None = None) -> Path:
 
 
 # ---------------------------------------------------------------------------- Ray tasks
-def _task(staged: StagedJob, hook: WorkerHook | None) -> dict[str, bytes]:
+def use_threads(count: int) -> None:
+    """Run torch (and numba's parallel kernels) on `count` threads in this process.
+
+    Ray sets OMP_NUM_THREADS for a task's CPUs, but a worker process may have started
+    torch before that; two 1-CPU tasks with two threads each on two cores ran payoff
+    jobs about 3x slower than with one thread each (measured, docs/scaling.md).
+    """
+    import torch
+
+    torch.set_num_threads(count)
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency
+        return
+    numba.set_num_threads(min(count, numba.config.NUMBA_NUM_THREADS))
+
+
+def _task(staged: StagedJob, hook: WorkerHook | None, threads: int) -> dict[str, bytes]:
+    use_threads(threads)
     return run_staged(staged, hook)
 
 
 @dataclass
 class TransferLog:
-    """Bytes sent to and received from the tasks of one job map, per job name."""
+    """Bytes the driver sent to (new object-store entries and inline files) and received
+    from the tasks of one job map, per job name."""
 
     sent: dict[str, int] = field(default_factory=dict)
     received: dict[str, int] = field(default_factory=dict)
@@ -337,15 +361,37 @@ class RayJobMap:
     `swarm_marl.selfplay.loop.run_selfplay`).
 
     Each job reserves `best_response_cpus` or `payoff_cpus` CPUs; a task whose worker
-    dies is retried up to `max_retries` times. `worker_hook(job)` runs in the task
-    before the job (instrumentation and failure tests).
+    dies is retried up to `max_retries` times. An input file of `SHARED_BYTES` or more
+    (a policy file, a checkpoint) goes into Ray's object store once per batch and
+    content, so a tournament sends each policy to each node once, not once per task.
+    `worker_hook(job)` runs in the task before the job (instrumentation and failure
+    tests).
     """
+
+    SHARED_BYTES = 4096
 
     def __init__(self, config: JobsRayConfig, worker_hook: WorkerHook | None = None) -> None:
         self.config = config
         self.worker_hook = worker_hook
         self.transfers = TransferLog()
         self._remote = None
+        self._shared: dict[bytes, Any] = {}  # sha256 of a file -> its object reference
+
+    def _share(self, staged: StagedJob) -> int:
+        """Put large input files into the object store (once each); returns the bytes
+        this job adds to what the driver sends."""
+        ray = require_ray("executor: ray")
+        added = 0
+        for name, data in staged.files.items():
+            if len(data) < self.SHARED_BYTES:
+                added += len(data)
+                continue
+            digest = hashlib.sha256(data).digest()
+            if digest not in self._shared:
+                self._shared[digest] = ray.put(data)
+                added += len(data)
+            staged.files[name] = self._shared[digest]
+        return added
 
     def _submit(self, job: Job):
         ray = require_ray("executor: ray")
@@ -353,13 +399,13 @@ class RayJobMap:
             self._remote = ray.remote(_task)
         cpus = self.config.payoff_cpus if job.kind == "payoff" else self.config.best_response_cpus
         staged = stage_job(job)
-        self.transfers.sent[job.name] = staged.input_bytes
+        self.transfers.sent[job.name] = self._share(staged)
         return self._remote.options(
             num_cpus=cpus,
             max_retries=self.config.max_retries,
             retry_exceptions=False,  # a job's own error repeats; only lost workers retry
             name=job.name,
-        ).remote(staged, self.worker_hook)
+        ).remote(staged, self.worker_hook, max(1, math.floor(cpus)))
 
     def __call__(self, pending: Sequence[Job]) -> Iterator[tuple[Job, Path]]:
         ray = require_ray("executor: ray")
@@ -383,6 +429,7 @@ class RayJobMap:
         finally:
             for ref in refs:  # interrupted or failed: stop what is still running
                 ray.cancel(ref, force=True)
+            self._shared.clear()  # the object store may free this batch's inputs
 
 
 __all__ = [
@@ -397,4 +444,5 @@ __all__ = [
     "run_staged",
     "stage_job",
     "unpack_output",
+    "use_threads",
 ]

@@ -189,12 +189,16 @@ def make_collector(
 
 class SeededWorkerEnv:
     """Env factory of one remote collector: seeds that worker's environments and its torch
-    generator (exploration noise) apart from the other workers'."""
+    generator (exploration noise) apart from the other workers', and runs it on as many
+    threads as the actor reserved CPUs."""
 
-    def __init__(self, make_env_fn, seed: int) -> None:
-        self.make_env_fn, self.seed = make_env_fn, seed
+    def __init__(self, make_env_fn, seed: int, threads: int = 1) -> None:
+        self.make_env_fn, self.seed, self.threads = make_env_fn, seed, threads
 
     def __call__(self) -> EnvBase:
+        from swarm_marl.distributed import use_threads
+
+        use_threads(self.threads)
         torch.manual_seed(self.seed)
         env = self.make_env_fn()
         env.set_seed(self.seed)
@@ -218,7 +222,10 @@ def _make_ray_collector(
     cfg = agent.collector
     # Worker seeds from the run's torch generator (seeded by the run's seed).
     base = int(torch.randint(0, 2**31 - 1, ()).item())
-    factories = [SeededWorkerEnv(make_env_fn, base + 7919 * i) for i in range(cfg.num_workers)]
+    threads = max(1, int(cfg.worker_cpus))
+    factories = [
+        SeededWorkerEnv(make_env_fn, base + 7919 * i, threads) for i in range(cfg.num_workers)
+    ]
     collector = RayCollector(
         factories,
         policy,
