@@ -31,16 +31,23 @@ def test_unknown_scenario_exit_code_2(capsys):
     assert "unknown scenario 'paper_s7'; available:" in out and "paper_easy, paper_s1" in out
 
 
-def test_bench_runs_small(capsys):
-    assert main(["bench", "--sizes", "1", "2", "--steps", "3", "--worst-case"]) == 0
-    out = capsys.readouterr().out
+def test_bench_runs_small(capsys, monkeypatch):
+    import swarm_marl.bench as bench
+
+    monkeypatch.setattr(bench, "_FIRST_STEP", "print(0.25)")  # a real cold compile takes ~1 min
+    argv = ["bench", "--sizes", "1", "2", "--steps", "3", "--worst-case", "--env-sizes", "2"]
+    assert main([*argv, "--stats-sizes", "1"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
     assert "env-steps/s" in out and "(worst)" in out
+    assert "numba paper_s1" in out and "torch paper_s1" in out  # both backends, one run
+    assert "0.2 s compiling into an empty cache, 0.2 s with the cache" in out
 
 
 def test_bench_env_with_steady_actions(capsys):
-    assert main(["bench", "env", "--env-sizes", "2", "--actions", "steady"]) == 0
-    out = capsys.readouterr().out
-    assert "steady actions" in out and "faster than the scikit-learn backend" in out
+    argv = ["bench", "env", "--env-sizes", "2", "--actions", "steady", "--backends", "numba"]
+    assert main(argv) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "steady actions" in out and "x paper pipeline" in out and "paper pipeline" in out
 
 
 def test_steady_bench_actions_hold_the_group_count():
@@ -75,8 +82,8 @@ def test_play_high_level_commanders_and_gif(tmp_path, capsys):
 def test_bench_env_and_stats_small(capsys):
     assert main(["bench", "env", "--env-sizes", "2", "--scenario", "paper_easy"]) == 0
     assert main(["bench", "stats", "--stats-sizes", "4"]) == 0
-    out = capsys.readouterr().out
-    assert "faster than the scikit-learn backend" in out and "fit_gmm" in out
+    out = " ".join(capsys.readouterr().out.split())
+    assert "x paper pipeline" in out and "fit_gmm" in out and "numba/sklearn" in out
 
 
 # ---------------------------------------------------------------- user errors: one line, exit 2
