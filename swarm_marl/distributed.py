@@ -104,6 +104,7 @@ def connect(config: RayConfig, what: str = "ray") -> bool:
     try:
         if address is None:
             ray.init(
+                address="local",  # a new instance, even where `ray start` left a cluster
                 num_cpus=config.num_cpus or os.cpu_count(),
                 include_dashboard=False,
                 log_to_driver=False,

@@ -8,10 +8,11 @@ Usage:
 Measures, on `paper_s1` (100 vs 50 units) with the `td3_small` actor plus exploration:
 
 1. frames/s of three collectors with the same number of environments per batch:
-   `direct` (one `Collector`, all environments in this process), `process` (2 worker
-   processes) and `ray` (`RayCollector`, 2 Ray actors; also 1 actor, for the per-worker
-   cost), each batch followed by `update_policy_weights_()` as in training; the first
-   batch (worker start-up) is timed apart;
+   `direct` (one `Collector`, all environments in this process, with the process's torch
+   threads and with one), `process` (2 worker processes) and `ray` (`RayCollector`, 2 Ray
+   actors; also 1 actor, for the per-worker cost), workers on one thread each, each batch
+   followed by `update_policy_weights_()` as in training; the first batch (worker
+   start-up) is timed apart;
 2. payoff entries/s of the local executor and the Ray executor (`RayJobMap`, 2 workers,
    first with fresh workers, then warm) on the same jobs (a commander policy against
    scripted attackers), that their entries are equal, and the per-task overhead (jobs of
@@ -53,8 +54,27 @@ def nbytes(tensordict) -> int:
     return sum(t.numel() * t.element_size() for t in tensordict.values(True, True))
 
 
-def collector_fps(backend: str, workers: int, envs: int, steps: int, batches: int) -> dict:
-    """frames/s of one collector backend, `workers` x `envs` environments per batch."""
+def one_thread_worker_env(*args, **kwargs):
+    """A process collector worker's env on one thread, as a Ray collector actor runs."""
+    distributed.use_threads(1)
+    return _worker_env(*args, **kwargs)
+
+
+def collector_fps(
+    backend: str, workers: int, envs: int, steps: int, batches: int, threads: int | None = None
+) -> dict:
+    """frames/s of one collector backend, `workers` x `envs` environments per batch;
+    `threads`: torch threads of this process for the row (None: as it is)."""
+    before = torch.get_num_threads()
+    if threads is not None:
+        distributed.use_threads(threads)
+    try:
+        return _collector_fps(backend, workers, envs, steps, batches)
+    finally:
+        distributed.use_threads(before)
+
+
+def _collector_fps(backend: str, workers: int, envs: int, steps: int, batches: int) -> dict:
     total_envs = workers * envs
     overrides = [
         f"collector.backend={backend}",
@@ -75,7 +95,7 @@ def collector_fps(backend: str, workers: int, envs: int, steps: int, batches: in
         env,
         policy,
         total_frames=(batches + 1) * total_envs * steps,
-        make_env_fn=functools.partial(_worker_env, stage, envs, "cpu", 0),
+        make_env_fn=functools.partial(one_thread_worker_env, stage, envs, "cpu", 0),
         ray=RayConfig(),
     )
     iterator = iter(collector)
@@ -141,11 +161,14 @@ def time_payoffs(policy: Path, root: Path, count: int, episodes: int, overrides=
     """Local, then Ray cold (fresh workers) and warm (the same workers again)."""
     out: dict = {"entries": count, "episodes": episodes}
     entries = {}
-    for label in ("local", "ray_cold", "ray_warm"):
+    threads = torch.get_num_threads()
+    for label in ("local", "local_1_thread", "ray_cold", "ray_warm"):
         planned = payoff_jobs(policy, root / label, count, episodes, overrides)
         tick = time.perf_counter()
-        if label == "local":
+        if label.startswith("local"):
+            distributed.use_threads(1 if label == "local_1_thread" else threads)
             results = [(job, jobs.run_job(job)) for job in planned]
+            distributed.use_threads(threads)
         else:
             job_map = distributed.RayJobMap(JobsRayConfig())
             results = list(job_map(planned))
@@ -156,7 +179,7 @@ def time_payoffs(policy: Path, root: Path, count: int, episodes: int, overrides=
         entries[label] = [by_name[job.name] for job in planned]
         out[f"{label}_s"] = seconds
         out[f"{label}_entries_per_s"] = count / seconds
-    out["equal"] = entries["local"] == entries["ray_cold"] == entries["ray_warm"]
+    out["equal"] = all(entries[label] == entries["local"] for label in entries)
     return out
 
 
@@ -219,24 +242,35 @@ def main() -> None:
         f"(worker niceness {args.worker_niceness})"
     )
 
-    setups = (("direct", 2), ("process", 2), ("ray", 1), ("ray", 2))
+    threads = torch.get_num_threads()
+    setups = (  # (label, backend, workers, threads of this process)
+        (f"direct, {threads} threads", "direct", 2, threads),
+        ("direct, 1 thread", "direct", 2, 1),
+        ("process", "process", 2, None),
+        ("ray", "ray", 1, None),
+        ("ray", "ray", 2, None),
+    )
     rounds = [  # alternating rounds: load drifts on a shared machine
-        [collector_fps(b, w, args.envs_per_worker, args.steps, args.batches) for b, w in setups]
+        [
+            collector_fps(b, w, args.envs_per_worker, args.steps, args.batches, t)
+            for _, b, w, t in setups
+        ]
         for _ in range(args.rounds)
     ]
     report["collectors"] = rounds
     print(
-        f"\ncollector  workers  envs/batch  frames/s: median [min-max] of {args.rounds} rounds"
-        "   first batch   weight push"
+        f"\ncollector          workers  envs/batch  frames/s: median [min-max] of {args.rounds} "
+        "rounds   first batch   weight push"
     )
-    for index, (backend, _) in enumerate(setups):
+    print("(process and Ray workers: one thread each)")
+    for index, (label, *_) in enumerate(setups):
         runs = [r[index] for r in rounds]
         fps = sorted(run["fps"] for run in runs)
         median = statistics.median(fps)
         first = statistics.median(run["first_batch_s"] for run in runs)
         push = statistics.median(run["weight_push_ms"] for run in runs)
         print(
-            f"{backend:<10} {runs[0]['workers']:>7}  {runs[0]['envs_per_batch']:>10}  "
+            f"{label:<18} {runs[0]['workers']:>7}  {runs[0]['envs_per_batch']:>10}  "
             f"{median:>8,.0f} [{fps[0]:,.0f}-{fps[-1]:,.0f}]{'':>20}{first:>6.1f} s  "
             f"{push:>8.1f} ms"
         )
@@ -257,9 +291,9 @@ def main() -> None:
             f"\npayoff entries ({args.episodes} episodes of paper_s1 each, entries equal: "
             f"{payoff['equal']}):"
         )
-        for label in ("local", "ray_cold", "ray_warm"):
+        for label in ("local", "local_1_thread", "ray_cold", "ray_warm"):
             print(
-                f"  {label:<9} {payoff[f'{label}_entries_per_s']:.2f} entries/s "
+                f"  {label:<15} {payoff[f'{label}_entries_per_s']:.2f} entries/s "
                 f"({payoff[f'{label}_s']:.1f} s)"
             )
         print(
@@ -269,9 +303,10 @@ def main() -> None:
         )
         tiny = ["commander.spawn.0.count=12", "adversary.spawn.0.count=6", "max_cycles=2"]
         overhead = report["task_overhead"] = time_payoffs(policy, root / "tiny", 8, 1, tiny)
-        per_task = overhead["ray_warm_s"] / 8 * 2 - overhead["local_s"] / 8  # 2 in parallel
+        local_each = overhead["local_1_thread_s"] / 8
+        per_task = overhead["ray_warm_s"] / 8 * 2 - local_each  # 2 at a time
         print(
-            f"near-empty jobs (1 episode of 2 steps, x8): local {overhead['local_s'] / 8 * 1e3:.0f}"
+            f"near-empty jobs (1 episode of 2 steps, x8): local (1 thread) {local_each * 1e3:.0f}"
             f" ms each, Ray warm {overhead['ray_warm_s'] / 8 * 1e3:.0f} ms each with 2 at a time "
             f"(about {per_task * 1e3:.0f} ms of task overhead per job and worker)"
         )
