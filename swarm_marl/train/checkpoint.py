@@ -124,8 +124,13 @@ def replay_name(frames: int) -> str:
 
 
 def save_replay(path: str | Path, data: TensorDictBase) -> Path:
-    """The filled part of a replay buffer as nested dicts of tensors (weights-only safe)."""
-    payload = {"format": REPLAY_FORMAT, "size": int(data.shape[0]), "data": data.to_dict()}
+    """The filled part of a replay buffer as nested dicts of tensors (weights-only safe).
+
+    `data` is cloned first: a slice of the preallocated storage is a view, and
+    `torch.save` writes a view's whole underlying storage (the full buffer).
+    """
+    filled = data.clone()
+    payload = {"format": REPLAY_FORMAT, "size": int(filled.shape[0]), "data": filled.to_dict()}
     return atomic_write(path, lambda temporary: torch.save(payload, temporary))
 
 
