@@ -7,8 +7,8 @@
 # crossing a defending swarm meets sqrt(10) times more defenders); flank keeps the
 # defenders off the attack axis, so the zero-shot question (does a commander trained at
 # 100 vs 50 still move its swarm onto the attack?) stays open at every size.
-# Kept in envs/scale/, out of the checkers every top-level scenario runs through; load it
-# by path: `SwarmEngagement("envs/scale/flank_x10.yaml")`.
+# Kept in envs/scale/, out of the 30 shared checkers every top-level scenario runs
+# through; load it by path: `SwarmEngagement("envs/scale/flank_x10.yaml")`.
 description: >-
   Flank at 10x - 1,000 defenders stationed off the attack axis vs 500 attackers on a
   wide front, lengths scaled by sqrt(10).

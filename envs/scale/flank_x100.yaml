@@ -7,7 +7,8 @@
 # crossing a defending swarm meets 10 times more defenders); flank keeps the
 # defenders off the attack axis, so the zero-shot question (does a commander trained at
 # 100 vs 50 still move its swarm onto the attack?) stays open at every size.
-# Kept in envs/scale/, out of the checkers every top-level scenario runs through; load it
+# Kept in envs/scale/, out of the 30 shared checkers every top-level scenario runs
+# through (122 s of CPU for paper_s1_x100, one refused by the memory guard); load it
 # by path: `SwarmEngagement("envs/scale/flank_x100.yaml")`.
 description: >-
   Flank at 100x - 10,000 defenders stationed off the attack axis vs 5,000 attackers on a

@@ -7,8 +7,8 @@
 # (40 -> 127). The observation keeps its size (63 numbers), positions being normalised by
 # the map: a commander trained on paper_s1 can be evaluated here unchanged.
 # Tests: observation size independent of N; engine cost per unit. Reward-1.
-# Kept in envs/scale/, out of the checkers every top-level scenario runs through (26
-# tests, about two CPU-minutes at 1,500 units); load it by path:
+# Kept in envs/scale/, out of the 30 shared checkers every top-level scenario runs
+# through (19 s of CPU for paper_s1_x10); load it by path:
 # `SwarmEngagement("envs/scale/paper_s1_x10.yaml")`, `--scenario envs/scale/paper_s1_x10.yaml`.
 description: >-
   Scenario 1 at 10x - 1,000 concentrated defenders vs 500 attackers on a wide front,

@@ -5,11 +5,13 @@
 # distance and the 1 s decision step are unchanged, so the attackers need 10 times longer
 # to arrive and max_cycles grows by the same factor (40 -> 400). The observation keeps
 # its size (63 numbers).
-# Cost: the torch contact search has a dense (Na, Nc) stage, 5e7 pairs per environment
-# here; while the swarms are engaged it dominates the step (see docs/scenarios.md), and
-# the engine's memory guard allows only a few environments at once on a CPU.
+# Cost (docs/scenarios.md): about 10 ms per decision step with the numba backend (the
+# default on a CPU); with torch, whose contact search has a dense (Na, Nc) stage (5e7
+# pairs here), about 0.5 s while the swarms are engaged. The engine's memory guard,
+# which models the torch backend, allows only a few environments at once on a CPU.
 # Tests: observation size independent of N; engine cost and memory at 15,000 units.
-# Kept in envs/scale/, out of the checkers every top-level scenario runs through; load it
+# Kept in envs/scale/, out of the 30 shared checkers every top-level scenario runs
+# through (122 s of CPU for paper_s1_x100, one refused by the memory guard); load it
 # by path: `SwarmEngagement("envs/scale/paper_s1_x100.yaml")`, `--scenario envs/scale/paper_s1_x100.yaml`.
 description: >-
   Scenario 1 at 100x - 10,000 concentrated defenders vs 5,000 attackers on a wide front,

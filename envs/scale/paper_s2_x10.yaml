@@ -5,8 +5,8 @@
 # unchanged, so times grow by sqrt(10): the waves' start interval (3 s -> 9.49 s) and
 # max_cycles (50 -> 159). The observation keeps its size (63 numbers).
 # Tests: observation size independent of N; engine cost per unit. Reward-1.
-# Kept in envs/scale/, out of the checkers every top-level scenario runs through (26
-# tests, about two CPU-minutes at 1,500 units); load it by path:
+# Kept in envs/scale/, out of the 30 shared checkers every top-level scenario runs
+# through (19 s of CPU for paper_s1_x10); load it by path:
 # `SwarmEngagement("envs/scale/paper_s2_x10.yaml")`, `--scenario envs/scale/paper_s2_x10.yaml`.
 description: >-
   Scenario 2 at 10x - 500 defenders vs 500 attackers in two consecutive waves, lengths

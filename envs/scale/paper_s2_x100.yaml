@@ -4,10 +4,12 @@
 # paper_s2; speeds, turn rates, the impact distance and the 1 s decision step are
 # unchanged, so times grow by 10: the waves' start interval (3 s -> 30 s) and max_cycles
 # (50 -> 500). The observation keeps its size (63 numbers).
-# Cost: the dense (Na, Nc) stage of the torch contact search is 2.5e7 pairs per
-# environment here (see docs/scenarios.md).
+# Cost (docs/scenarios.md): about 10 ms per decision step with the numba backend; with
+# torch, whose contact search has a dense (Na, Nc) stage (2.5e7 pairs here), about 0.26 s
+# while the swarms are engaged.
 # Tests: observation size independent of N; engine cost and memory at 10,000 units.
-# Kept in envs/scale/, out of the checkers every top-level scenario runs through; load it
+# Kept in envs/scale/, out of the 30 shared checkers every top-level scenario runs
+# through (122 s of CPU for paper_s1_x100, one refused by the memory guard); load it
 # by path: `SwarmEngagement("envs/scale/paper_s2_x100.yaml")`, `--scenario envs/scale/paper_s2_x100.yaml`.
 description: >-
   Scenario 2 at 100x - 5,000 defenders vs 5,000 attackers in two consecutive waves,

@@ -3,8 +3,8 @@
 The suite scenarios sit at the top of `envs/`, so the shared parametrised checkers
 (`test_pettingzoo`, `test_torchrl`, `test_gymnasium`, `test_observation`, ...) already run
 over them; here only that they are in that rotation. The scale files sit in `envs/scale/`
-(the shared checkers cost about two CPU-minutes at 1,500 units, and one engaged decision
-step about a second at 15,000), so their checkers run here with few cycles.
+(the 30 shared tests took 19 s of CPU at 1,500 units and 122 s at 15,000, where the memory
+guard also refuses one of them), so their checkers run here with few cycles.
 
 Difficulty bands: random and heuristic commanders on a fixed seed set (8 episodes,
 seed 2024, a seed set apart from the table's 12345). They fail when a scenario drifts back
@@ -26,7 +26,6 @@ from swarm_marl import make_torchrl_env, swarm_engagement_v0
 from swarm_marl.adversaries.base import make_strategy
 from swarm_marl.baselines import HeuristicCommander, RandomCommander
 from swarm_marl.config import load_scenario
-from swarm_marl.core.memory import estimate_step_bytes
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.paths import available_names
@@ -197,18 +196,26 @@ def test_scale_files_pass_torchrl_check_env_specs(name):
     check_env_specs(make_torchrl_env(scenario=SCALED[name], num_envs=1), seed=0)
 
 
+EPISODE_MEMORY_BOUND_MIB = 2048
+"""Growth of the peak resident set allowed for the 10,000 vs 5,000 episode. Measured
+(docs/scenarios.md): about 60 MiB over the interpreter's baseline with the numba backend
+and about 410 MiB with torch (its dense contact stage). The engine's own guard estimate
+for this size is 5.9 GB (a model of the torch backend)."""
+
+
 @pytest.mark.slow
 def test_a_10000_vs_5000_episode_runs_to_its_end_finite_and_within_memory():
     """The whole paper_s1_x100 episode under the heuristic commander.
 
-    Cost: 100-200 s of one CPU core (about 100-150 decision steps; once the swarms meet,
-    the torch contact search's dense (5,000 x 10,000) stage makes each step cost about a
-    second). Memory: the peak resident set must stay under the engine's own estimate.
+    Cost with the default backend (numba on a CPU): about 170 decision steps, 19-30 s of
+    CPU time (106 s wall when the shared 2-core machine was loaded). With `backend=torch`
+    the dense (5,000 x 10,000) contact stage makes it several minutes.
+    The memory check uses the process's peak resident set: it can only catch growth
+    beyond what earlier tests in the same process already reached.
     """
     engine = SwarmEngagement(SCALED["paper_s1_x100"], num_envs=1, seed=0)
     commander = HeuristicCommander(seed=0)
     cfg = engine.config
-    limit_mib = estimate_step_bytes(1, 10_000, 5_000, cfg.dynamics.substeps) / 2**20
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     attackers = engine.num_adversary_units
     done = False
@@ -228,4 +235,4 @@ def test_a_10000_vs_5000_episode_runs_to_its_end_finite_and_within_memory():
     assert steps <= cfg.max_cycles
     assert int(totals["eliminated"][0]) > attackers // 2  # it engaged, not just timed out
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    assert peak < before + limit_mib, f"peak {peak:.0f} MiB, estimate {limit_mib:.0f} MiB"
+    assert peak - before < EPISODE_MEMORY_BOUND_MIB, f"peak grew {peak - before:.0f} MiB"
