@@ -131,10 +131,11 @@ class SwarmEngagement:
             self.config = load_scenario(self.config, {"backend": backend})
         self.num_envs = num_envs
         self.device = torch.device(device)
-        check_memory(self.config, num_envs, self.device)  # before any (B, N) tensor exists
         cfg = self.config
         self.backend = choose_backend(cfg, self.device)
         """`"numba"` (compiled CPU kernels) or `"torch"`: who runs the decision step."""
+        # before any (B, N) tensor exists; numba's contact search has no dense pair pass
+        check_memory(cfg, num_envs, self.device, dense_pairs=self.backend == "torch")
         self.sides: dict[str, Side] = {
             name: Side(
                 name,

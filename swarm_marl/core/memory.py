@@ -42,11 +42,19 @@ _GB = 1e9
 
 
 def estimate_step_bytes(
-    num_envs: int, num_commander_units: int, num_adversary_units: int, substeps: int
+    num_envs: int,
+    num_commander_units: int,
+    num_adversary_units: int,
+    substeps: int,
+    dense_pairs: bool = True,
 ) -> int:
-    """Estimated peak bytes of an engine of this size through one decision step."""
+    """Estimated peak bytes of an engine of this size through one decision step.
+
+    `dense_pairs=False` for the numba backend: its contact search keeps only the pairs
+    that pass close (a sort-and-sweep, no (B, Na, Nc) pass), so the pair term goes.
+    """
     units = num_envs * (num_commander_units + num_adversary_units)
-    pairs = num_envs * num_commander_units * num_adversary_units
+    pairs = num_envs * num_commander_units * num_adversary_units if dense_pairs else 0
     per_unit = BYTES_PER_UNIT + BYTES_PER_UNIT_SUBSTEP * (substeps + 1)
     per_pair = BYTES_PER_PAIR + BYTES_PER_PAIR_SUBSTEP_SQUARED * substeps**2
     return FIXED_BYTES + units * per_unit + pairs * per_pair
@@ -93,8 +101,16 @@ def memory_limit_bytes(device: torch.device | str = "cpu") -> int | None:
     return None
 
 
-def check_memory(config: ScenarioConfig, num_envs: int, device: torch.device | str) -> None:
-    """Raise ConfigError when an engine of this size would need more than the limit."""
+def check_memory(
+    config: ScenarioConfig,
+    num_envs: int,
+    device: torch.device | str,
+    dense_pairs: bool = True,
+) -> None:
+    """Raise ConfigError when an engine of this size would need more than the limit.
+
+    `dense_pairs`: whether the backend's contact search has a dense pair pass (torch).
+    """
     limit = memory_limit_bytes(device)
     if limit is None:
         return
@@ -103,6 +119,7 @@ def check_memory(config: ScenarioConfig, num_envs: int, device: torch.device | s
         config.commander.num_units,
         config.adversary.num_units,
         config.dynamics.substeps,
+        dense_pairs,
     )
     if need > limit:
         raise ConfigError(

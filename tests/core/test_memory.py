@@ -47,11 +47,20 @@ def _three_groups_of(count: int) -> dict:
 def test_too_many_units_are_refused_before_allocating(monkeypatch):
     monkeypatch.setenv(MEMORY_LIMIT_ENV, "64")
     with pytest.raises(ConfigError) as info:
-        SwarmEngagement("paper_s1", num_envs=1, overrides=_three_groups_of(10_000))
+        SwarmEngagement("paper_s1", num_envs=1, overrides=_three_groups_of(10_000), backend="torch")
     text = str(info.value)
     assert "num_envs=1 with 30000 controlled vs 30000 adversary units" in text
     assert "needs about 104.5 GB, over the limit of 64.0 GB" in text
     assert MEMORY_LIMIT_ENV in text
+
+
+def test_the_numba_backend_is_not_charged_for_a_dense_pair_pass(monkeypatch):
+    monkeypatch.setenv(MEMORY_LIMIT_ENV, "1")
+    assert estimate_step_bytes(1, 30_000, 30_000, 10, dense_pairs=False) < 0.1 * GB
+    engine = SwarmEngagement("paper_s1", num_envs=1, overrides=_three_groups_of(10_000))
+    assert engine.backend == "numba"  # 30,000 vs 30,000: refused with torch, fine here
+    with pytest.raises(ConfigError, match="over the limit of 1.0 GB"):
+        SwarmEngagement("paper_s1", num_envs=100_000)  # units alone still count
 
 
 def test_too_many_envs_are_refused(monkeypatch):
