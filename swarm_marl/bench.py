@@ -325,13 +325,14 @@ def benchmark_pettingzoo(
         draw = BenchActions(actions, 1, env.action_space("commander_0").shape[0])
         env.reset(seed=0)
         seconds = 0.0
-        for _ in range(steps):
+        for index in range(steps + 5):  # five warm-up steps (kernels load from the cache)
             if not env.agents:
                 env.reset()
             action = draw()[0].numpy()
             start = time.perf_counter()
             env.step({agent: action for agent in env.agents})
-            seconds += time.perf_counter() - start
+            if index >= 5:
+                seconds += time.perf_counter() - start
         rows.append(EnvBenchRow(label, 1, steps, seconds))
     return rows
 
