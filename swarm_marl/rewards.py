@@ -18,7 +18,8 @@ def _as_float(counts: Any) -> Any:
 def commander_reward_terms(counters: dict[str, Any], weights: RewardConfig) -> dict[str, Any]:
     """Weighted (B,) float32 terms; their sum is the commander's reward.
 
-    Reward-1 = `elimination` (+ `time`, `leak`); Reward-2 adds `superiority`. Counters
+    Reward-1 = `elimination` (+ `time`, `leak`); Reward-2 adds `superiority`; `exited`
+    (attackers off the map) is 0 unless a scenario counts exits as repelled. Counters
     are torch tensors or numpy arrays; the terms are of the same kind.
     """
     count = {key: _as_float(value) for key, value in counters.items()}
@@ -27,6 +28,7 @@ def commander_reward_terms(counters: dict[str, Any], weights: RewardConfig) -> d
         "superiority": weights.superiority * count["superiority_kills"],
         "leak": weights.leak * count["leaked"],
         "lost": weights.lost * count["lost"],
+        "exited": weights.exited * count["adversary_exited"],
         "time": count["eliminated"] * 0.0 + weights.time,
     }
 
@@ -42,5 +44,6 @@ def adversary_reward(
         weights.leak * count["leaked"]
         + weights.eliminated * count["eliminated"]
         + weights.kills * count["commander_destroyed"]
+        + weights.exited * count["adversary_exited"]
         + weights.time
     )

@@ -253,3 +253,19 @@ def test_reset_seeds_follow_the_one_seed_rule():
     assert torch.equal(engine.spawn_rng.keys, before[1]["keys"])
     with pytest.raises(ValueError, match="seed must lie"):
         SwarmEngagement("paper_s1", seed=-1)
+
+
+def test_exited_weight_counts_attackers_that_leave_the_map():
+    def step(**weights):
+        engine = SwarmEngagement(
+            duel_scenario(reward={"elimination": 1.0, "time": 0.0, **weights}, **extra), seed=0
+        )
+        engine.adversary_state[0, 0] = torch.tensor([0.0, 7000.0, math.pi / 2, 150.0, 0.0])
+        return engine.step_controls(engine.zero_controls(), engine.zero_controls("adversary"))
+
+    extra = {"adversary_reward": {"mode": "weights", "leak": 0.0, "time": 0.0, "exited": -2.0}}
+    paper, repelled = step(), step(exited=1.0)
+    assert paper.counters["adversary_exited"].item() == 1
+    assert paper.reward.item() == 0.0 and repelled.reward.item() == 1.0
+    assert repelled.reward_terms["exited"].item() == 1.0
+    assert paper.adversary_reward.item() == -2.0

@@ -250,6 +250,9 @@ class RewardConfig(Section):
     """Added once per decision step (a time cost when negative)."""
     lost: float = 0.0
     """Per controlled unit destroyed."""
+    exited: float = 0.0
+    """Per attacker that leaves the map (the paper: 0, an exit is worth nothing; 1.0 counts
+    an attacker driven off the map as repelled, like an elimination)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -266,6 +269,8 @@ class AdversaryRewardConfig(Section):
     leak: float = 1.0
     eliminated: float = -1.0
     kills: float = 0.5
+    exited: float = 0.0
+    """Per own unit that leaves the map."""
     time: float = 0.0
 
 

@@ -242,10 +242,23 @@ def _make_ray_collector(
     return collector
 
 
+def online_batch_size(agent: AgentConfig) -> int:
+    """Rows of an update batch drawn from online replay (the rest come from prior data)."""
+    size = agent.replay.batch_size
+    if agent.prior.source == "none":
+        return size
+    return size - prior_batch_size(agent)
+
+
+def prior_batch_size(agent: AgentConfig) -> int:
+    """Rows of an update batch drawn from prior data (`prior.ratio` of the batch)."""
+    return round(agent.replay.batch_size * agent.prior.ratio) if agent.prior.source != "none" else 0
+
+
 def make_replay_buffer(agent: AgentConfig, device: str = "cpu") -> TensorDictReplayBuffer:
-    cfg = agent.replay
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(cfg.size, device=device), batch_size=cfg.batch_size
+        storage=LazyTensorStorage(agent.replay.size, device=device),
+        batch_size=online_batch_size(agent),
     )
 
 

@@ -106,6 +106,22 @@ class CollectorConfig(Section):
         return self
 
 
+class PriorConfig(Section):
+    """Prior data from the heuristic commander (commander runs only; see `train/prior.py`)."""
+
+    source: Literal["none", "heuristic"] = "none"
+    frames: PositiveInt = 16_384
+    """Heuristic transitions collected at the start of each stage (its own buffer)."""
+    ratio: Annotated[float, Field(ge=0, lt=1)] = 0.5
+    """Share of every update batch drawn from the prior buffer (RLPD: 0.5)."""
+    bc_alpha: Annotated[float, Field(ge=0)] = 0.0
+    """TD3+BC: the actor minimises alpha·(-Q)/mean|Q| + (pi(s) - a)^2 on the prior rows
+    (Fujimoto & Gu: 2.5); 0 turns the term off."""
+    pretrain_updates: Annotated[int, Field(ge=0)] = 0
+    """Before the first online batch: this many steps of behaviour cloning for the actor and
+    TD updates for the critics on prior data alone (a warm start)."""
+
+
 class AgentConfig(Section):
     """A TD3 commander preset (`agents/<name>.yaml`)."""
 
@@ -117,6 +133,7 @@ class AgentConfig(Section):
     exploration: ExplorationConfig = ExplorationConfig()
     replay: ReplayConfig = ReplayConfig()
     collector: CollectorConfig = CollectorConfig()
+    prior: PriorConfig = PriorConfig()
 
 
 class PromotionConfig(Section):
@@ -205,6 +222,11 @@ class RunConfig(Section):
         from swarm_marl.opponents import parse_side_spec
 
         other = "adversary" if self.side == "commander" else "commander"
+        if self.agent.prior.source != "none" and self.side != "commander":
+            raise ValueError(
+                f"agent.prior.source={self.agent.prior.source!r} is the commander's heuristic; "
+                "use agent.prior.source=none when the adversary learns"
+            )
         if self.opponent is None:
             if self.side == "adversary":
                 raise ValueError(

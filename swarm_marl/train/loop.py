@@ -51,8 +51,11 @@ from swarm_marl.train.metrics import (
     read_metrics,
 )
 from swarm_marl.train.policy import PolicyAgent
+from swarm_marl.train.prior import behaviour_cloning_loss, collect_prior
 from swarm_marl.train.run_folder import RunFolder
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
+
+PRIOR_SEED_OFFSET = 1_000_003  # prior episodes apart from the training environments' seeds
 
 
 @dataclass
@@ -79,6 +82,10 @@ class Learner:
     exploration: Any
     optimizers: dict[str, torch.optim.Optimizer]
     replay: Any
+    prior: Any = None
+    """Prior transitions (a flat TensorDict) of the current stage, or None."""
+    prior_stage: int = -1
+    """The stage `prior` was collected on."""
 
     @classmethod
     def build(cls, config: RunConfig, env) -> Learner:
@@ -110,30 +117,76 @@ class Learner:
             optimizer.load_state_dict(payload["optimizers"][name])
         self.exploration.load_state_dict(payload["exploration"])
 
+    def sample(self, agent) -> Any:
+        """An update batch: online replay, with `prior.ratio` of its rows from prior data.
+
+        The prior rows come last (`behaviour_cloning_loss` uses them)."""
+        if self.prior is None:
+            return self.replay.sample()
+        rows = torch.randint(0, self.prior.shape[0], (builders.prior_batch_size(agent),))
+        online = self.replay.sample().select(*self._prior_keys)
+        return torch.cat([online, self.prior[rows]], 0)
+
+    def set_prior(self, prior: Any) -> None:
+        self.prior = prior
+        self._prior_keys = list(prior.keys(include_nested=True, leaves_only=True))
+
+    def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, float]]:
+        """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows)."""
+        actor_loss, _ = self.loss.actor_loss(sample)
+        alpha = agent.prior.bc_alpha
+        if self.prior is None or alpha == 0:
+            return actor_loss, {"loss/actor": actor_loss.item()}
+        from_prior = builders.prior_batch_size(agent)
+        bc = behaviour_cloning_loss(self.actor, sample[sample.shape[0] - from_prior :])
+        scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
+        return scale * actor_loss + bc, {"loss/actor": actor_loss.item(), "loss/bc": bc.item()}
+
     def update(self, agent, updates_done: int, stop: StopRequest) -> tuple[dict[str, float], int]:
         """Up to `updates_per_batch` TD3 steps (critic every step; actor and targets every
         `policy_delay`), stopping early on a stop request. Returns losses and steps done."""
-        total_q = total_actor = 0.0
+        total_q = 0.0
+        actor_totals: dict[str, float] = {}
         steps = actor_steps = 0
         clip = agent.optim.grad_clip
         for index in range(agent.collector.updates_per_batch):
             if stop.requested:
                 break
-            sample = self.replay.sample()
+            sample = self.sample(agent)
             q_loss, _ = self.loss.value_loss(sample)
             _step(self.optimizers["critic"], q_loss, clip)
             total_q += q_loss.item()
             steps += 1
             if (updates_done + index) % agent.loss.policy_delay == 0:
-                actor_loss, _ = self.loss.actor_loss(sample)
-                _step(self.optimizers["actor"], actor_loss, clip)
+                objective, parts = self.actor_objective(agent, sample)
+                _step(self.optimizers["actor"], objective, clip)
                 self.target_updater.step()
-                total_actor += actor_loss.item()
+                for key, value in parts.items():
+                    actor_totals[key] = actor_totals.get(key, 0.0) + value
                 actor_steps += 1
         losses = {"loss/qvalue": total_q / steps} if steps else {}
-        if actor_steps:
-            losses["loss/actor"] = total_actor / actor_steps
+        losses.update({key: total / actor_steps for key, total in actor_totals.items()})
         return losses, steps
+
+    def pretrain(self, agent, steps: int, stop: StopRequest) -> dict[str, float]:
+        """Warm start on prior data alone: behaviour cloning for the actor, TD updates for
+        the critics (evaluating the cloned policy), targets every `policy_delay`."""
+        clip = agent.optim.grad_clip
+        bc = q = 0.0
+        done = 0
+        for index in range(steps):
+            if stop.requested:
+                break
+            rows = torch.randint(0, self.prior.shape[0], (agent.replay.batch_size,))
+            sample = self.prior[rows]
+            bc_loss = behaviour_cloning_loss(self.actor, sample)
+            _step(self.optimizers["actor"], bc_loss, clip)
+            q_loss, _ = self.loss.value_loss(sample)
+            _step(self.optimizers["critic"], q_loss, clip)
+            if index % agent.loss.policy_delay == 0:
+                self.target_updater.step()
+            bc, q, done = bc + bc_loss.item(), q + q_loss.item(), done + 1
+        return {"pretrain/bc": bc / max(done, 1), "pretrain/qvalue": q / max(done, 1)}
 
 
 def _step(optimizer: torch.optim.Optimizer, objective: torch.Tensor, clip: float) -> None:
@@ -344,10 +397,47 @@ class TrainingRun:
             self.save()
         return stage_changed
 
+    def _prepare_prior(self, stop: StopRequest) -> None:
+        """Heuristic transitions of the current stage (collected again on a stage change or
+        a resume, from a seed of their own); the warm start before the first online batch."""
+        cfg = self.agent.prior
+        stage = self.curriculum.state.stage
+        if cfg.source == "none" or self.learner.prior_stage == stage:
+            return
+        tick = time.perf_counter()
+        seed = self.config.seed + PRIOR_SEED_OFFSET + stage
+        env = builders.make_env(
+            self.curriculum.stage,
+            self.agent.collector.num_envs,
+            self.config.device,
+            seed,
+            opponent=self.config.opponent,
+        )
+        prior = collect_prior(
+            env,
+            cfg.frames,
+            self.agent.collector.frames_per_batch,
+            self.agent.loss.reward_scale,
+            seed=seed,
+        )
+        self.learner.set_prior(prior)
+        self.learner.prior_stage = stage
+        message = f"prior: {prior.shape[0]:,} heuristic frames ({time.perf_counter() - tick:.1f} s)"
+        if self.frames == 0 and self.updates == 0 and cfg.pretrain_updates:
+            tick = time.perf_counter()
+            figures = self.learner.pretrain(self.agent, cfg.pretrain_updates, stop)
+            self.metrics.log(0, figures)
+            message += (
+                f"; warm start {cfg.pretrain_updates:,} updates "
+                f"(cloning loss {figures['pretrain/bc']:.3f}, {time.perf_counter() - tick:.1f} s)"
+            )
+        self.console.print(message)
+
     def _train_stage(self, stop: StopRequest, progress: Progress, task) -> None:
         """Collect and learn on the current stage until it changes, the budget ends or a
         stop is requested."""
         agent = self.agent
+        self._prepare_prior(stop)
         collector = builders.make_collector(
             agent,
             self.env,

@@ -1,0 +1,79 @@
+"""Prior data: the heuristic commander's transitions, for replay and behaviour cloning.
+
+The heuristic acts in the commander's own 21-number action space, so its transitions
+are ordinary TD3 data. `collect_prior` plays it in the training environment (same
+stage, same opponent) through a TorchRL `Collector`; the learner keeps them in a
+buffer of their own, samples every update batch half from it and half from online
+data (RLPD's symmetric sampling, Ball et al. 2023) and can add a behaviour-cloning
+term towards the heuristic's actions to the actor loss (TD3+BC, Fujimoto & Gu 2021).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.collectors import Collector
+from torchrl.envs import EnvBase
+
+from swarm_marl.train.builders import side_keys
+
+
+class HeuristicPolicy(TensorDictModuleBase):
+    """A collector policy that writes the heuristic commander's action for every part of a
+    (mixture) environment, computed from that part's engine state."""
+
+    def __init__(self, env: EnvBase, seed: int = 0) -> None:
+        super().__init__()
+        from swarm_marl.baselines import HeuristicCommander
+
+        self.parts = getattr(env, "parts", None) or [env]
+        self.commanders = [HeuristicCommander(seed=seed + i) for i in range(len(self.parts))]
+        self.action_key = side_keys("commander")["action"]
+        self.in_keys = [side_keys("commander")["observation"]]
+        self.out_keys = [self.action_key]
+
+    @torch.no_grad()
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        actions = [
+            commander(part.engine)
+            for commander, part in zip(self.commanders, self.parts, strict=True)
+        ]
+        action = torch.cat(actions, 0)[:, None].to(tensordict.device)
+        tensordict.set(self.action_key, action)
+        return tensordict
+
+
+def collect_prior(
+    env: EnvBase, frames: int, frames_per_batch: int, reward_scale: float, seed: int = 0
+) -> TensorDictBase:
+    """`frames` heuristic transitions in `env`, flattened, rewards scaled like online data."""
+    frames = -(-frames // frames_per_batch) * frames_per_batch
+    collector = Collector(
+        env,
+        HeuristicPolicy(env, seed),
+        frames_per_batch=frames_per_batch,
+        total_frames=frames,
+        auto_register_policy_transforms=False,
+    )
+    reward_key = ("next", *side_keys("commander")["reward"])
+    batches = []
+    try:
+        for batch in collector:
+            stored = batch.reshape(-1).clone()
+            stored[reward_key] *= reward_scale
+            batches.append(stored)
+    finally:
+        collector.shutdown()
+    return torch.cat(batches, 0)
+
+
+def behaviour_cloning_loss(actor, sample: TensorDictBase, side: str = "commander") -> torch.Tensor:
+    """Mean squared distance between the actor's action and the stored one on `sample`."""
+    action_key = side_keys(side)["action"]
+    target = sample.get(action_key)
+    predicted = actor(sample.exclude(action_key)).get(action_key)
+    return (predicted - target).pow(2).mean()
+
+
+__all__ = ["HeuristicPolicy", "behaviour_cloning_loss", "collect_prior"]

@@ -1,0 +1,120 @@
+"""Prior data from the heuristic commander: collection, mixed batches, cloning, a run."""
+
+import pytest
+import torch
+
+from swarm_marl.baselines import HeuristicCommander
+from swarm_marl.cli import main
+from swarm_marl.config import ConfigError
+from swarm_marl.train import builders, load_run_config
+from swarm_marl.train.loop import Learner
+from swarm_marl.train.metrics import read_metrics
+from swarm_marl.train.prior import HeuristicPolicy, behaviour_cloning_loss, collect_prior
+from swarm_marl.train.stopping import StopRequest
+
+ACTION = builders.side_keys("commander")["action"]
+REWARD = ("next", *builders.side_keys("commander")["reward"])
+PRIOR = [
+    "agent.prior.source=heuristic",
+    "agent.prior.frames=256",
+    "agent.replay.batch_size=32",
+    "agent.network.features=32",
+    "agent.network.hidden=[32]",
+]
+
+
+def _config(*extra: str):
+    return load_run_config("quick", "td3_small", [*PRIOR, *extra])
+
+
+def _stage_env(config, num_envs: int = 4, seed: int = 3):
+    return builders.make_env(config.curriculum.stages[1], num_envs, seed=seed)
+
+
+def test_heuristic_policy_writes_the_heuristic_action_of_every_part():
+    config = _config()
+    stage = config.curriculum.stages[1].model_copy(
+        update={"scenarios": {"paper_s1": 1.0, "paper_s2": 1.0}}
+    )
+    env = builders.make_env(stage, 4, seed=5)
+    td = env.reset()
+    commanders = [HeuristicCommander(seed=i) for i in range(len(env.parts))]
+    expected = torch.cat([c(part.engine) for c, part in zip(commanders, env.parts, strict=True)])
+    action = HeuristicPolicy(env)(td).get(ACTION)
+    assert action.shape == (4, 1, 21)
+    torch.testing.assert_close(action[:, 0], expected)
+
+
+def test_collect_prior_gives_flat_scaled_transitions_inside_the_action_box():
+    config = _config()
+    prior = collect_prior(_stage_env(config), 100, 32, reward_scale=0.1, seed=0)
+    assert prior.shape == (128,)  # rounded up to whole batches
+    action = prior.get(ACTION)
+    assert action.abs().max() <= 1.0 and torch.isfinite(action).all()
+    unscaled = collect_prior(_stage_env(config), 100, 32, reward_scale=1.0, seed=0)
+    torch.testing.assert_close(prior.get(REWARD), 0.1 * unscaled.get(REWARD))
+
+
+def test_update_batches_mix_online_and_prior_rows():
+    config = _config("agent.prior.ratio=0.25")
+    env = _stage_env(config)
+    learner = Learner.build(config, env)
+    online = collect_prior(env, 64, 32, 0.1)
+    online.get(ACTION).zero_()  # mark the online rows
+    learner.replay.extend(online)
+    learner.set_prior(collect_prior(_stage_env(config, seed=9), 64, 32, 0.1))
+    sample = learner.sample(config.agent)
+    assert sample.shape == (32,)
+    assert builders.prior_batch_size(config.agent) == 8
+    assert (sample.get(ACTION)[:24] == 0).all()
+    assert (sample.get(ACTION)[24:] != 0).any(dim=-1).all()
+
+
+def test_warm_start_clones_the_heuristic_and_td3_bc_adds_the_cloning_term():
+    torch.manual_seed(0)
+    config = _config("agent.prior.bc_alpha=2.5", "agent.optim.actor_lr=0.001")
+    env = _stage_env(config)
+    learner = Learner.build(config, env)
+    learner.set_prior(collect_prior(env, 256, 32, 0.1))
+    before = behaviour_cloning_loss(learner.actor, learner.prior).item()
+    with StopRequest() as stop:
+        figures = learner.pretrain(config.agent, 150, stop)
+    after = behaviour_cloning_loss(learner.actor, learner.prior).item()
+    assert after < 0.5 * before, (before, after)
+    assert set(figures) == {"pretrain/bc", "pretrain/qvalue"}
+    learner.replay.extend(learner.prior)
+    with StopRequest() as stop:
+        losses, steps = learner.update(config.agent, 0, stop)
+    assert steps == config.agent.collector.updates_per_batch
+    assert {"loss/qvalue", "loss/actor", "loss/bc"} <= set(losses)
+
+
+def test_prior_is_refused_when_the_adversary_learns():
+    with pytest.raises(ConfigError, match=r"agent\.prior\.source"):
+        load_run_config(
+            "s1_only",
+            "td3_small",
+            ["agent.prior.source=heuristic", "side=adversary", "opponent=scripted:direct"],
+        )
+
+
+def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path, capsys):
+    folder = tmp_path / "prior"
+    options = [
+        *PRIOR,
+        "agent.prior.pretrain_updates=8",
+        "agent.prior.bc_alpha=2.5",
+        "total_frames=256",
+        "eval_every_frames=256",
+        "eval_episodes=2",
+        "agent.collector.num_envs=8",
+        "agent.collector.frames_per_batch=64",
+        "agent.collector.init_random_frames=0",
+        "agent.collector.updates_per_batch=2",
+    ]
+    sets = [arg for option in options for arg in ("--set", option)]
+    assert main(["train", "quick", "--agent", "td3_small", *sets, "--run-dir", str(folder)]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "prior: 256 heuristic frames" in out and "warm start 8 updates" in out
+    series = read_metrics(folder / "metrics.csv")
+    assert "pretrain/bc" in series and "loss/bc" in series
