@@ -67,6 +67,9 @@ class SelfPlayConfig(Section):
     """Agent preset (name or path) of every best response."""
     training_overrides: list[str] = Field(default_factory=list)
     """Run-config `key=value` overrides for every best response (`agent.collector.num_envs=8`)."""
+    role_overrides: dict[Literal["commander", "adversary"], list[str]] = Field(default_factory=dict)
+    """Run-config overrides for one role's best responses, after `training_overrides` (e.g.
+    `commander: [agent.prior.source=heuristic]`: heuristic prior data for commanders only)."""
     br_budget_frames: PositiveInt = 20_000
     """Frames each best response trains for."""
     br_init: Literal["scratch", "latest"] = "scratch"
@@ -204,6 +207,24 @@ def _check_references(config: SelfPlayConfig) -> None:
         if resolve_config_path(folder, value) is None:
             raise ConfigError(f"{kind}: " + not_found_message(kind, folder, value))
     load_scenario(config.scenario, config.scenario_overrides)
+    _check_training_overrides(config)
+
+
+def _check_training_overrides(config: SelfPlayConfig) -> None:
+    """Each role's best-response run config must validate (errors name the role)."""
+    from swarm_marl.train import load_run_config
+
+    for role in ("commander", "adversary"):
+        overrides = [*config.training_overrides, *config.role_overrides.get(role, [])]
+        try:
+            run = load_run_config(config.curriculum, config.agent, overrides)
+        except ConfigError as exc:
+            raise ConfigError(f"{role} best responses: {exc}") from None
+        if role == "adversary" and run.agent.prior.source != "none":
+            raise ConfigError(
+                "adversary best responses: agent.prior.source is the commander's heuristic; "
+                "set it in role_overrides.commander instead of training_overrides"
+            )
 
 
 __all__ = [

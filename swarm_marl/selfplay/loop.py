@@ -352,6 +352,7 @@ class SelfPlayRun:
         opponent = f"pool:{self.pool_dir(other_role(role))}"
         overrides = [
             *config.training_overrides,
+            *config.role_overrides.get(role, []),
             f"total_frames={total_frames}",
             f"seed={seed}",
             f"side={role}",

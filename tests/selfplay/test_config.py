@@ -44,6 +44,28 @@ def test_bad_values_name_the_key(override, message):
         load_selfplay_config("selfplay_smoke", [override])
 
 
+def test_role_overrides_reach_only_their_role(tmp_path):
+    from swarm_marl.selfplay.loop import SelfPlayRun
+
+    config = load_selfplay_config(
+        "selfplay_smoke",
+        ["role_overrides={commander: [agent.prior.source=heuristic, agent.prior.frames=512]}"],
+    )
+    run = SelfPlayRun.__new__(SelfPlayRun)  # only the config and pool paths are needed
+    run.config, run.run_dir = config, tmp_path
+    commander = run._run_config("commander", 0, 1000)
+    assert commander["agent"]["prior"]["source"] == "heuristic"
+    assert commander["agent"]["prior"]["frames"] == 512
+    with pytest.raises(ConfigError, match=r"adversary best responses: agent\.prior\.source"):
+        load_selfplay_config(
+            "selfplay_smoke", ["training_overrides=[agent.prior.source=heuristic]"]
+        )
+    with pytest.raises(ConfigError, match=r"commander best responses: .*agent\.prior\.ratio"):
+        load_selfplay_config(
+            "selfplay_smoke", ["role_overrides={commander: [agent.prior.ratio=2]}"]
+        )
+
+
 def test_missing_references_and_wrong_files_are_clear(tmp_path):
     with pytest.raises(ConfigError, match="unknown curriculum 'nope'"):
         load_selfplay_config("selfplay_smoke", ["curriculum=nope"])
