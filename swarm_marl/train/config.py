@@ -120,6 +120,9 @@ class PriorConfig(Section):
     pretrain_updates: Annotated[int, Field(ge=0)] = 0
     """Before the first online batch: this many steps of behaviour cloning for the actor and
     TD updates for the critics on prior data alone (a warm start)."""
+    pretrain_lr: PositiveFloat = 1e-3
+    """Learning rate of the warm start's cloning steps (an optimiser of their own; the
+    actor's TD3 optimiser starts afterwards)."""
 
 
 class AgentConfig(Section):

@@ -172,6 +172,8 @@ class Learner:
         """Warm start on prior data alone: behaviour cloning for the actor, TD updates for
         the critics (evaluating the cloned policy), targets every `policy_delay`."""
         clip = agent.optim.grad_clip
+        actor_params = self.optimizers["actor"].param_groups[0]["params"]
+        cloning = torch.optim.Adam(actor_params, lr=agent.prior.pretrain_lr)
         bc = q = 0.0
         done = 0
         for index in range(steps):
@@ -180,7 +182,7 @@ class Learner:
             rows = torch.randint(0, self.prior.shape[0], (agent.replay.batch_size,))
             sample = self.prior[rows]
             bc_loss = behaviour_cloning_loss(self.actor, sample)
-            _step(self.optimizers["actor"], bc_loss, clip)
+            _step(cloning, bc_loss, clip)
             q_loss, _ = self.loss.value_loss(sample)
             _step(self.optimizers["critic"], q_loss, clip)
             if index % agent.loss.policy_delay == 0:
