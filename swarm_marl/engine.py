@@ -18,9 +18,10 @@ from __future__ import annotations
 
 import random
 from collections.abc import Iterable, Mapping, Sequence
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -44,6 +45,9 @@ from swarm_marl.profiling import PhaseTimer
 from swarm_marl.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.stats import GaussianMixtureFit
 
+if TYPE_CHECKING:
+    from swarm_marl.kernels.backend import HostViews
+
 COUNTER_KEYS = (
     "eliminated",  # adversary units eliminated by controlled units
     "superiority_kills",  # of those, with >= 2 controlled units in contact
@@ -60,6 +64,7 @@ COUNTER_KEYS = (
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
 SIDES = ("commander", "adversary")
 _POOL_SALTS = {"commander": 61, "adversary": 67}  # per-side streams of pool draws
+_NO_PHASE = nullcontext()
 
 
 def choose_backend(config: ScenarioConfig, device: torch.device) -> str:
@@ -168,13 +173,20 @@ class SwarmEngagement:
         self.engagement_rng = BatchRandom(num_envs, self.device, salt=_ENGAGEMENT_SALT)
         self.stats_rng = BatchRandom(num_envs, self.device, salt=_STATS_SALT)
         if self.backend == "numba":
-            from swarm_marl.kernels.backend import NumbaGroupController, NumbaObserver, Simulator
+            from swarm_marl.kernels.backend import (
+                HostViews,
+                NumbaGroupController,
+                NumbaObserver,
+                Simulator,
+            )
 
             self._simulator: Simulator | None = Simulator(cfg)
             self.observer = NumbaObserver(cfg, num_envs, self.device, self.stats_rng)
             self.group_controller = NumbaGroupController(cfg, self.device)
+            self._views: HostViews | None = HostViews()
         else:
             self._simulator = None
+            self._views = None
             self.observer = SwarmObserver(cfg, num_envs, self.device, self.stats_rng)
             self.group_controller = GroupController(cfg, self.device)
         self.observation_size = observation_size(cfg)
@@ -239,7 +251,11 @@ class SwarmEngagement:
     @property
     def time(self) -> torch.Tensor:
         """(B,) seconds since each episode began."""
-        return self.step_count.to(torch.float32) * self.config.dynamics.decision_dt
+        dt = self.config.dynamics.decision_dt
+        if self._views is not None:  # numpy: a tenth of torch's per-op cost at small B
+            steps = self._views("step_count", self.step_count)
+            return torch.from_numpy(steps.astype(np.float32) * np.float32(dt))
+        return self.step_count.to(torch.float32) * dt
 
     # One swarm's fields under their older names (the sides own them).
     commander_state = Side.field("commander", "state")
@@ -360,16 +376,21 @@ class SwarmEngagement:
         )
         return self._advance(commander_controls, adversary_controls)
 
+    def _phase(self, name: str) -> AbstractContextManager:
+        """`timer.phase(name)`, or a shared no-op context while the timer is off (the
+        generator-based context costs microseconds, a fair share of a B = 1 step)."""
+        return self.timer.phase(name) if self.timer.enabled else _NO_PHASE
+
     def _advance(
         self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor
     ) -> StepOutcome:
         """`step_controls` on controls known to be valid (B, N, 2) float32 tensors."""
         if self._simulator is not None:
-            with self.timer.phase("simulation"):
+            with self._phase("simulation"):
                 events = self._simulator.step(self, commander_controls, adversary_controls)
         else:
             events = self._simulate_torch(commander_controls, adversary_controls)
-        with self.timer.phase("bookkeeping"):
+        with self._phase("bookkeeping"):
             return self._score(events)
 
     def _simulate_torch(
@@ -421,24 +442,30 @@ class SwarmEngagement:
         tenth of the per-op cost of torch at small B).
         """
         cfg = self.config
-        view = (lambda t: t.numpy()) if self._simulator is not None else (lambda t: t)
-        step_count = view(self.step_count)
+        views = self._views
+        if views is not None:
+            step_count = views("step_count", self.step_count)
+            totals = {key: views(key, total) for key, total in self.episode_totals.items()}
+            alive = {name: side.alive.numpy() for name, side in self.sides.items()}
+            tensor = torch.from_numpy
+        else:
+            step_count, totals = self.step_count, self.episode_totals
+            alive = {name: side.alive for name, side in self.sides.items()}
+            tensor = torch.as_tensor
         step_count += 1
         counters = dict(events)
         destroyed, expended = events["commander_destroyed"], events["commander_expended"]
         counters["lost"] = destroyed + expended + events["commander_exited"]
         for key in COUNTER_KEYS:
-            total = view(self.episode_totals[key])
-            total += counters[key]
-        counters["commander_alive"] = view(self.sides["commander"].alive).sum(1)
-        counters["adversary_alive"] = view(self.sides["adversary"].alive).sum(1)
+            totals[key] += counters[key]
+        counters["commander_alive"] = alive["commander"].sum(1)
+        counters["adversary_alive"] = alive["adversary"].sum(1)
 
         terms = commander_reward_terms(counters, cfg.reward)
         reward = sum(terms.values())
         terminated = (counters["adversary_alive"] == 0) | (counters["commander_alive"] == 0)
         truncated = (step_count >= cfg.max_cycles) & ~terminated
         adversary = adversary_reward(counters, reward, cfg.adversary_reward)
-        tensor = torch.as_tensor  # no copy for numpy arrays and tensors
         return StepOutcome(
             reward=tensor(reward),
             adversary_reward=tensor(adversary),
@@ -464,7 +491,7 @@ class SwarmEngagement:
         only = None
         if env_ids is not None and self.last_observations:
             only = self._env_ids(env_ids)
-        time_left = 1.0 - (self.step_count.float() / self.config.max_cycles).clamp(0.0, 1.0)
+        time_left = self._time_left()
         commander, adversary = self.sides["commander"], self.sides["adversary"]
         self.last_observations = self.observer.observe(
             (commander.state, commander.alive),
@@ -474,11 +501,35 @@ class SwarmEngagement:
         )
         return self.last_observations
 
+    def _time_left(self) -> torch.Tensor | np.ndarray:
+        """(B,) float32 fraction of the episode's decision steps left."""
+        cycles = self.config.max_cycles
+        if self._views is not None:  # the same float32 operations in numpy
+            steps = self._views("step_count", self.step_count).astype(np.float32)
+            one = np.float32(1.0)
+            return one - np.clip(steps / np.float32(cycles), np.float32(0.0), one)
+        return 1.0 - (self.step_count.float() / cycles).clamp(0.0, 1.0)
+
+    def _check_action(self, side: str, action: Any) -> torch.Tensor:
+        """`control.check_action`; float32 CPU tensors of the right shape take a numpy
+        shortcut (same checks, same clipped values), anything else goes through it."""
+        if (
+            self._views is not None
+            and isinstance(action, torch.Tensor)
+            and action.dtype == torch.float32
+            and action.device.type == "cpu"
+            and not action.requires_grad
+            and tuple(action.shape) == (self.num_envs, self.action_size)
+        ):
+            values = action.numpy()
+            if np.isfinite(values).all():  # clip: maximum then minimum (np.clip is slower)
+                clipped = np.maximum(values, np.float32(-1.0))
+                return torch.from_numpy(np.minimum(clipped, np.float32(1.0), out=clipped))
+        return check_action(side, action, self.num_envs, self.action_size)
+
     def decode(self, side: str, action: torch.Tensor) -> DecodedAction:
         """Turn one side's (B, 1+4G) action into per-unit controls (see `control`)."""
-        return self._decode_checked(
-            side, check_action(side, action, self.num_envs, self.action_size)
-        )
+        return self._decode_checked(side, self._check_action(side, action))
 
     def _decode_checked(self, side: str, action: torch.Tensor) -> DecodedAction:
         units = self.sides[side]
@@ -501,7 +552,7 @@ class SwarmEngagement:
         for side in self.external_sides:
             if given[side] is None:
                 raise ValueError(f"{side} is external: pass {side}_action to step")
-            checked[side] = check_action(side, given[side], self.num_envs, self.action_size)
+            checked[side] = self._check_action(side, given[side])
         decoded: dict[str, DecodedAction] = {}
         controls: dict[str, torch.Tensor] = {}
         for side, action in checked.items():
@@ -520,7 +571,7 @@ class SwarmEngagement:
                     name, controls[side], self.sides[side].num_units
                 )
         outcome = self._advance(controls["commander"], controls["adversary"])
-        with self.timer.phase("observation"):
+        with self._phase("observation"):
             outcome.observations = self.observe()
         outcome.decoded = decoded
         self.last_decoded = decoded

@@ -5,6 +5,11 @@ Each class has the interface of its torch counterpart (the engine's `_simulate_t
 which cross to the kernels as `.numpy()` views (no copies). Small batches run the
 kernels' serial drivers; from `PARALLEL_FROM` environments on, `prange` spreads
 environments over the CPU's threads.
+
+At B = 1 a kernel call costs a few microseconds and so does every torch op around
+it, so the glue here avoids torch ops: numpy views of the long-lived tensors (random
+streams, group memory) are made once (`HostViews`), outputs are fresh numpy arrays
+the kernels fill completely, and bookkeeping is done on numpy views.
 """
 
 from __future__ import annotations
@@ -35,12 +40,39 @@ PARALLEL_FROM = 8
 """Batch size from which kernels run environments in parallel threads."""
 
 
+def host(tensor: torch.Tensor) -> np.ndarray:
+    """numpy view of a CPU tensor (a contiguous copy first where it is not contiguous)."""
+    return (tensor if tensor.is_contiguous() else tensor.contiguous()).numpy()
+
+
+class HostViews:
+    """numpy views of long-lived CPU tensors, made once per tensor object.
+
+    A tensor updated in place keeps its view; one replaced by a new tensor (e.g.
+    `load_step_state`) gets a new view on its next lookup.
+    """
+
+    def __init__(self) -> None:
+        self._views: dict[str, tuple[torch.Tensor, np.ndarray]] = {}
+
+    def __call__(self, name: str, tensor: torch.Tensor) -> np.ndarray:
+        entry = self._views.get(name)
+        if entry is None or entry[0] is not tensor:
+            entry = (tensor, host(tensor))
+            self._views[name] = entry
+        return entry[1]
+
+    def __getstate__(self) -> dict:
+        return {"_views": {}}  # a copied tensor no longer shares memory with a copied view
+
+
 class Simulator:
     """Rollout, contacts, kills, leaks and exits of a decision step, one kernel call."""
 
     def __init__(self, config: ScenarioConfig) -> None:
         self.dynamics = dynamics_params(config.dynamics)
         self.engagement = engagement_params(config)
+        self.views = HostViews()
 
     def step(
         self,
@@ -50,30 +82,31 @@ class Simulator:
     ) -> dict[str, np.ndarray]:
         """Advance `engine`'s sides (new state tensors) and return the step's (B,) events."""
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
-        # New tensors, as the torch path makes: callers may hold the previous ones.
-        c_state, a_state = commander.state.clone(), adversary.state.clone()
-        c_alive, a_alive = commander.alive.clone(), adversary.alive.clone()
-        counts = np.zeros((engine.num_envs, len(COUNT_COLUMNS)), dtype=np.int64)
+        state_in = tuple(host(t) for t in (commander.state, adversary.state))
+        alive_in = tuple(host(t) for t in (commander.alive, adversary.alive))
+        # New arrays, as the torch path makes new tensors: callers may hold the old ones.
+        out = tuple(np.empty_like(a) for a in (*state_in, *alive_in))
+        counts = np.empty((engine.num_envs, len(COUNT_COLUMNS)), dtype=np.int64)
         rng = engine.engagement_rng
+        counters = self.views("counters", rng.counters)
         simulate(
-            c_state.numpy(),
-            a_state.numpy(),
-            c_alive.numpy(),
-            a_alive.numpy(),
-            commander_controls.contiguous().numpy(),
-            adversary_controls.contiguous().numpy(),
+            *state_in,
+            *alive_in,
+            host(commander_controls),
+            host(adversary_controls),
             self.dynamics,
             self.engagement,
-            rng.keys.numpy(),
-            rng.counters.numpy(),
+            self.views("keys", rng.keys),
+            counters,
             counts,
             parallel=engine.num_envs >= PARALLEL_FROM,
+            out=out,
         )
-        rng.counters += RANDOM_STREAMS
-        commander.state, adversary.state = c_state, a_state
-        commander.alive, adversary.alive = c_alive, a_alive
-        columns = np.ascontiguousarray(counts.T)
-        return dict(zip(COUNT_COLUMNS, columns, strict=True))
+        counters += RANDOM_STREAMS
+        commander.state, adversary.state, commander.alive, adversary.alive = (
+            torch.from_numpy(a) for a in out
+        )
+        return dict(zip(COUNT_COLUMNS, np.ascontiguousarray(counts.T), strict=True))
 
 
 class NumbaObserver(SwarmObserver):
@@ -87,48 +120,55 @@ class NumbaObserver(SwarmObserver):
         super().__init__(config, num_envs, device, rng)
         self.params = observation_params(config, self.reg_covar)
         self.bounds = (self.low.numpy(), self.high.numpy())
+        self.views = HostViews()
 
     def observe(self, commander, adversary, time_left, only=None) -> dict[str, torch.Tensor]:
         """(B, D) float32 observations of both sides (see `SwarmObserver.observe`)."""
         num_envs, k = self.num_envs, self.config.observation.n_components
         previous = self._previous
         have_previous = previous["commander"] is not None
-        if only is not None and have_previous:
+        keep = only is not None and have_previous  # the others keep their fit
+        warm = self.views("warm", self._warm)
+        if keep:
             modes = np.full(num_envs, KEEP, dtype=np.int64)
-            modes[only.numpy()] = COLD
+            modes[host(only)] = COLD
+        elif have_previous:
+            modes = np.where(warm, WARM, COLD)
         else:
-            warm = self._warm.numpy() & have_previous
-            modes = np.where(warm, WARM, COLD).astype(np.int64)
+            modes = np.full(num_envs, COLD, dtype=np.int64)
+        sides = {"commander": commander, "adversary": adversary}
         fits, prev_resp = {}, {}
-        for side, (state, _) in (("commander", commander), ("adversary", adversary)):
+        for side, (state, _) in sides.items():
             n = state.shape[1]
             fit = previous[side]
             prev_resp[side] = (
                 np.zeros((num_envs, n, k), np.float32)
                 if fit is None
-                else fit.responsibilities.contiguous().numpy()
+                else host(fit.responsibilities)
             )
-            fits[side] = _empty_fit(num_envs, n, k, fit if only is not None else None)
-        ll = np.zeros((num_envs, 2), np.float32)
-        converged = np.ones((num_envs, 2), np.bool_)
-        if only is not None and have_previous:
-            for s, side in enumerate(("commander", "adversary")):
-                ll[:, s] = previous[side].mean_log_likelihood.numpy()
-                converged[:, s] = previous[side].converged.numpy()
+            fits[side] = _empty_fit(num_envs, n, k, fit if keep else None)
+        ll = np.empty((num_envs, 2), np.float32)
+        converged = np.empty((num_envs, 2), np.bool_)
+        if keep:
+            for s, side in enumerate(sides):
+                ll[:, s] = host(previous[side].mean_log_likelihood)
+                converged[:, s] = host(previous[side].converged)
+        fractions = np.empty((num_envs, 2), np.float32)
         size = self.low.shape[0]
-        obs = {side: np.empty((num_envs, size), np.float32) for side in fits}
+        obs = {side: np.empty((num_envs, size), np.float32) for side in sides}
         rng = self.rng
+        counters = self.views("counters", rng.counters)
         observe(
-            commander[0].contiguous().numpy(),
-            commander[1].contiguous().numpy(),
-            adversary[0].contiguous().numpy(),
-            adversary[1].contiguous().numpy(),
+            host(commander[0]),
+            host(commander[1]),
+            host(adversary[0]),
+            host(adversary[1]),
             modes,
             prev_resp["commander"],
             prev_resp["adversary"],
-            rng.keys.numpy(),
-            rng.counters.numpy(),
-            time_left.to(torch.float32).contiguous().numpy(),
+            self.views("keys", rng.keys),
+            counters,
+            host(time_left.to(torch.float32)) if isinstance(time_left, torch.Tensor) else time_left,
             self.params,
             *self.bounds,
             fits["commander"],
@@ -137,36 +177,36 @@ class NumbaObserver(SwarmObserver):
             obs["adversary"],
             ll,
             converged,
+            fractions,
             parallel=num_envs >= PARALLEL_FROM,
         )
-        rng.counters.numpy()[modes == COLD] += COLD_DRAWS
-        self._warm[:] = True
-        for s, (side, (_, alive)) in enumerate(
-            (("commander", commander), ("adversary", adversary))
-        ):
+        counters += np.where(modes == COLD, COLD_DRAWS, 0)
+        warm[:] = True
+        for s, side in enumerate(sides):
             weights, means, cov, resp, motion = (torch.from_numpy(a) for a in fits[side])
             fit = GaussianMixtureFit(
                 weights, means, cov, torch.from_numpy(ll[:, s]), 0,
                 torch.from_numpy(converged[:, s]), resp,
             )  # fmt: skip
             previous[side] = fit
-            fraction = alive.to(torch.float32).mean(1)
+            fraction = torch.from_numpy(fractions[:, s])
             self.latest[side] = SwarmSummary(fit=fit, alive_fraction=fraction, motion=motion)
         return {side: torch.from_numpy(vector) for side, vector in obs.items()}
 
 
 def _empty_fit(num_envs: int, n: int, k: int, keep: GaussianMixtureFit | None) -> tuple:
-    """Output arrays of one side's fit; copies of `keep`'s rows where given (KEEP mode)."""
+    """Output arrays of one side's fit (the kernel fills them); copies of `keep`'s rows
+    where given (KEEP mode: the kernel leaves kept rows as they are)."""
     if keep is not None:
         arrays = (keep.weights, keep.means, keep.covariances, keep.responsibilities)
         copies = tuple(a.to(torch.float32).contiguous().numpy().copy() for a in arrays)
         return (*copies, np.zeros((num_envs, k, 3), np.float32))
     return (
-        np.zeros((num_envs, k), np.float32),
-        np.zeros((num_envs, k, 2), np.float32),
-        np.zeros((num_envs, k, 2, 2), np.float32),
-        np.zeros((num_envs, n, k), np.float32),
-        np.zeros((num_envs, k, 3), np.float32),
+        np.empty((num_envs, k), np.float32),
+        np.empty((num_envs, k, 2), np.float32),
+        np.empty((num_envs, k, 2, 2), np.float32),
+        np.empty((num_envs, n, k), np.float32),
+        np.empty((num_envs, k, 3), np.float32),
     )
 
 
@@ -182,6 +222,7 @@ class NumbaGroupController(GroupController):
         super().__init__(config, device)
         self.params = decode_params(config)
         self.dim = 2 if config.action.group_features == "positions" else 4
+        self.views = HostViews()
 
     def decode(self, action, state, alive, rng, side=None) -> DecodedAction:
         """(B, 1+4G) clipped action, (B, N, 5) state, (B, N) alive → per-unit controls."""
@@ -196,20 +237,23 @@ class NumbaGroupController(GroupController):
             )
             if side is not None:
                 self._memory[side] = memory
+        views = self.views
+        memory_views = [views(f"{side}.{i}", m) for i, m in enumerate(memory)]
+        counters = views(f"{side}.counters", rng.counters)
         controls = np.empty((num_envs, n, 2), np.float32)
         slots = np.empty((num_envs, n), np.int64)
         means = np.empty((num_envs, groups, 2), np.float32)
         stds = np.empty((num_envs, groups, 2), np.float32)
-        cold = np.zeros(num_envs, np.bool_)
+        cold = np.empty(num_envs, np.bool_)
         formed = np.empty(num_envs, np.int64)
         requested = np.empty(num_envs, np.int64)
         decode(
-            action.contiguous().numpy(),
-            state.contiguous().numpy(),
-            alive.contiguous().numpy(),
-            *(m.numpy() for m in memory),
-            rng.keys.numpy(),
-            rng.counters.numpy(),
+            host(action),
+            host(state),
+            host(alive),
+            *memory_views,
+            views(f"{side}.keys", rng.keys),
+            counters,
             self.params,
             controls,
             slots,
@@ -220,7 +264,7 @@ class NumbaGroupController(GroupController):
             requested,
             parallel=num_envs >= PARALLEL_FROM,
         )
-        rng.counters.numpy()[:] += 1 + cold
+        counters += 1 + cold
         return DecodedAction(
             controls=torch.from_numpy(controls),
             slots=torch.from_numpy(slots),

@@ -54,42 +54,57 @@ def rollout_unit(state, control, params, xs, ys, final) -> tuple[float, float]:
 
     Writes substep positions into xs, ys (float64, K+1 each, index 0 the start) and
     the end state into `final` (5,). Returns (max speed, deviation bound from straight,
-    uniform motion: `core.dynamics.line_deviation_bound`).
+    uniform motion: `core.dynamics.line_deviation_bound`). `rollout_side` for one unit.
     """
-    dt = params[DT]
-    steps = int(params[SUBSTEPS])
+    speed, dev = np.empty(1), np.empty(1)
+    rollout_side(
+        state.reshape(1, 5), np.ones(1, np.bool_), control.reshape(1, 2), params,
+        xs.reshape(-1, 1), ys.reshape(-1, 1), final.reshape(1, 5), speed, dev, np.empty((9, 1)),
+    )  # fmt: skip
+    return speed[0], dev[0]
+
+
+@njit(cache=True, inline="always")
+def _half_turn(half: float, small: bool) -> tuple[float, float, float]:
+    """(sinc, cos, sin) of a half-turn; from their series when `small` (|half| <= 0.05)."""
+    if small:  # series: exact to float64 rounding for |half| <= 0.05
+        h2 = half * half
+        sinc = 1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)))
+        cos_h = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)))
+        return sinc, cos_h, half * sinc
+    sin_h, cos_h = math.sin(half), math.cos(half)
+    return (sin_h / half if half != 0.0 else 1.0), cos_h, sin_h
+
+
+@njit(cache=True, inline="always")
+def _substeps(xs, ys, work, params, small) -> None:
+    """Substeps 1..K of `rollout_side` for all units (its `work` rows), in place."""
+    dt, steps = params[DT], int(params[SUBSTEPS])
     v_min, v_max, omega_max = params[V_MIN], params[V_MAX], params[OMEGA_MAX]
-    u_v = _clip(float(control[0]), -params[U_V_MAX], params[U_V_MAX])
-    u_w = _clip(float(control[1]), -params[U_OMEGA_MAX], params[U_OMEGA_MAX])
-    x, y, theta = float(state[0]), float(state[1]), float(state[2])
-    v0 = _clip(float(state[3]), v_min, v_max)
-    w0 = _clip(float(state[4]), -omega_max, omega_max)
-    xs[0], ys[0] = x, y
-    v, w = v0, w0
-    small = omega_max * dt * 0.5 <= _SERIES_LIMIT
-    cos_t, sin_t = math.cos(theta), math.sin(theta)  # heading, rotated substep by substep
+    x, y, cos_t, sin_t, theta = work[0], work[1], work[2], work[3], work[4]
+    v0, w0, u_v, u_w = work[5], work[6], work[7], work[8]
     for k in range(1, steps + 1):
-        v = _clip(v0 + u_v * (k * dt), v_min, v_max)
-        w = _clip(w0 + u_w * (k * dt), -omega_max, omega_max)
-        half = 0.5 * w * dt
-        if small:  # series: exact to float64 rounding for |half| <= 0.05
-            h2 = half * half
-            sinc = 1.0 - h2 * (1.0 / 6.0) * (1.0 - h2 * (1.0 / 20.0) * (1.0 - h2 * (1.0 / 42.0)))
-            cos_h = 1.0 - h2 * 0.5 * (1.0 - h2 * (1.0 / 12.0) * (1.0 - h2 * (1.0 / 30.0)))
-            sin_h = half * sinc
-        else:
-            sin_h, cos_h = math.sin(half), math.cos(half)
-            sinc = sin_h / half if half != 0.0 else 1.0
-        # mid-substep heading θ + ω dt / 2, then the end heading θ + ω dt
-        cos_m = cos_t * cos_h - sin_t * sin_h
-        sin_m = sin_t * cos_h + cos_t * sin_h
-        chord = sinc * v * dt
-        x += cos_m * chord
-        y += sin_m * chord
-        cos_t, sin_t = cos_m * cos_h - sin_m * sin_h, sin_m * cos_h + cos_m * sin_h
-        theta += 2.0 * half
-        xs[k], ys[k] = x, y
-    final[0], final[1], final[2], final[3], final[4] = x, y, wrap_angle(theta), v, w
+        elapsed = k * dt
+        xk, yk = xs[k], ys[k]
+        for i in range(x.shape[0]):
+            v = _clip(v0[i] + u_v[i] * elapsed, v_min, v_max)
+            w = _clip(w0[i] + u_w[i] * elapsed, -omega_max, omega_max)
+            half = 0.5 * w * dt
+            sinc, cos_h, sin_h = _half_turn(half, small)
+            # mid-substep heading θ + ω dt / 2, then the end heading θ + ω dt
+            cos_m = cos_t[i] * cos_h - sin_t[i] * sin_h
+            sin_m = sin_t[i] * cos_h + cos_t[i] * sin_h
+            chord = sinc * v * dt
+            x[i] += cos_m * chord
+            y[i] += sin_m * chord
+            cos_t[i], sin_t[i] = cos_m * cos_h - sin_m * sin_h, sin_m * cos_h + cos_m * sin_h
+            theta[i] += 2.0 * half
+            xk[i], yk[i] = x[i], y[i]
+
+
+@njit(cache=True, inline="always")
+def _bounds(v0, v, w0, w, u_v, dt, steps) -> tuple[float, float]:
+    """(max speed, deviation bound from straight uniform motion) of a rolled-out unit."""
     max_speed = max(v0, v)
     max_turn_rate = max(abs(w0), abs(w))  # ω_k is monotone in k
     half_turn = max_turn_rate * 0.5 * dt
@@ -97,3 +112,54 @@ def rollout_unit(state, control, params, xs, ys, final) -> tuple[float, float]:
         half_turn * half_turn
     ) * dt * (1.0 / 6.0)
     return max_speed, second_difference * (steps * steps * 0.125)
+
+
+@njit(cache=True)
+def rollout_side(state, alive, control, params, xs, ys, out, speed, dev, work) -> None:
+    """Roll every alive unit of one side through the substeps (see the module docs).
+
+    state (N, 5), control (N, 2) `[u_v, u_ω]`. Writes substep positions into xs, ys
+    (float64 (K+1, N), time-major, row 0 the start) and speed, dev (N,): each unit's
+    max speed and deviation bound from straight uniform motion (`core.dynamics.
+    line_deviation_bound`), 0 for the dead (whose paths are meaningless). out (N, 5)
+    gets every unit's end state (the dead keep theirs; `out` may be `state`). work
+    (9, N) float64 is scratch. The unit loop is innermost and runs over contiguous
+    arrays, so the compiler vectorises it (several units per instruction).
+    """
+    n = state.shape[0]
+    dt = params[DT]
+    steps = int(params[SUBSTEPS])
+    v_min, v_max, omega_max = params[V_MIN], params[V_MAX], params[OMEGA_MAX]
+    u_v_max, u_w_max = params[U_V_MAX], params[U_OMEGA_MAX]
+    small = omega_max * dt * 0.5 <= _SERIES_LIMIT
+    x, y, cos_t, sin_t, theta = work[0], work[1], work[2], work[3], work[4]
+    v0, w0, u_v, u_w = work[5], work[6], work[7], work[8]
+    for i in range(n):
+        if alive[i]:
+            u_v[i] = _clip(float(control[i, 0]), -u_v_max, u_v_max)
+            u_w[i] = _clip(float(control[i, 1]), -u_w_max, u_w_max)
+            x[i], y[i], theta[i] = float(state[i, 0]), float(state[i, 1]), float(state[i, 2])
+            v0[i] = _clip(float(state[i, 3]), v_min, v_max)
+            w0[i] = _clip(float(state[i, 4]), -omega_max, omega_max)
+            cos_t[i], sin_t[i] = math.cos(theta[i]), math.sin(theta[i])
+        else:  # rolled out too (one vector loop for all), from a harmless start
+            u_v[i] = u_w[i] = x[i] = y[i] = theta[i] = w0[i] = sin_t[i] = 0.0
+            v0[i] = v_min
+            cos_t[i] = 1.0
+        xs[0, i], ys[0, i] = x[i], y[i]
+    if small:  # a constant inside each copy: the compiler vectorises the series one
+        _substeps(xs, ys, work, params, True)
+    else:
+        _substeps(xs, ys, work, params, False)
+    elapsed = steps * dt
+    for i in range(n):
+        if alive[i]:
+            v = _clip(v0[i] + u_v[i] * elapsed, v_min, v_max)
+            w = _clip(w0[i] + u_w[i] * elapsed, -omega_max, omega_max)
+            out[i, 0], out[i, 1], out[i, 2] = x[i], y[i], wrap_angle(theta[i])
+            out[i, 3], out[i, 4] = v, w
+            speed[i], dev[i] = _bounds(v0[i], v, w0[i], w, u_v[i], dt, steps)
+        else:
+            speed[i], dev[i] = 0.0, 0.0
+            for f in range(5):
+                out[i, f] = state[i, f]

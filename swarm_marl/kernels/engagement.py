@@ -16,10 +16,11 @@ draw in both backends.
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 from numba import njit, prange
 
-from swarm_marl.kernels.dynamics import DT, SUBSTEPS, rollout_unit
+from swarm_marl.kernels.dynamics import DT, SUBSTEPS, rollout_side
 from swarm_marl.kernels.rng import uniform_at
 
 # Packed engagement parameters: the order of `engagement_params`.
@@ -79,11 +80,11 @@ def _grow(array: np.ndarray, size: int) -> np.ndarray:
 def find_contacts_env(ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c_alive, dt, impact):
     """Contacts of one environment, sorted by (substep, adversary, commander).
 
-    ax, ay (Na, K+1) / cx, cy (Nc, K+1): float64 substep positions; speeds and
+    ax, ay (K+1, Na) / cx, cy (K+1, Nc): float64 substep positions (time-major); speeds and
     deviation bounds per unit. Returns (substep, adversary, commander, distance²) arrays.
     """
-    na, steps = ax.shape[0], ax.shape[1] - 1
-    nc = cx.shape[0]
+    steps, na = ax.shape[0] - 1, ax.shape[1]
+    nc = cx.shape[1]
     half_length = 0.5 * steps * dt
     # Commander discs, sorted by centre x.
     c_index = np.empty(nc, dtype=np.int64)
@@ -99,8 +100,8 @@ def find_contacts_env(ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c
     widest = 0.0
     for j in range(n_alive):
         c = c_index[j]
-        c_mid_x[j] = 0.5 * (cx[c, 0] + cx[c, steps])
-        c_mid_y[j] = 0.5 * (cy[c, 0] + cy[c, steps])
+        c_mid_x[j] = 0.5 * (cx[0, c] + cx[steps, c])
+        c_mid_y[j] = 0.5 * (cy[0, c] + cy[steps, c])
         c_radius[j] = c_speed[c] * half_length
         widest = max(widest, c_radius[j])
     order = np.argsort(c_mid_x)
@@ -117,8 +118,8 @@ def find_contacts_env(ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c
     for a in range(na):
         if not a_alive[a] or n_alive == 0:
             continue
-        a_mid_x = 0.5 * (ax[a, 0] + ax[a, steps])
-        a_mid_y = 0.5 * (ay[a, 0] + ay[a, steps])
+        a_mid_x = 0.5 * (ax[0, a] + ax[steps, a])
+        a_mid_y = 0.5 * (ay[0, a] + ay[steps, a])
         a_radius = a_speed[a] * half_length
         reach = a_radius + widest + impact + slack
         start = np.searchsorted(sorted_x, a_mid_x - reach)
@@ -133,18 +134,18 @@ def find_contacts_env(ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c
                 continue
             c = c_index[slot]
             # Straight-line closest approach within impact + both deviation bounds.
-            sx, sy = ax[a, 0] - cx[c, 0], ay[a, 0] - cy[c, 0]
-            mx = (ax[a, steps] - ax[a, 0]) - (cx[c, steps] - cx[c, 0])
-            my = (ay[a, steps] - ay[a, 0]) - (cy[c, steps] - cy[c, 0])
+            sx, sy = ax[0, a] - cx[0, c], ay[0, a] - cy[0, c]
+            mx = (ax[steps, a] - ax[0, a]) - (cx[steps, c] - cx[0, c])
+            my = (ay[steps, a] - ay[0, a]) - (cy[steps, c] - cy[0, c])
             limit = a_dev[a] + c_dev[c] + impact + 0.01 + slack
             if _chord_closest_sq(sx, sy, sx + mx, sy + my) > limit * limit:
                 continue
             for k in range(steps):
                 d_sq = _chord_closest_sq(
-                    ax[a, k] - cx[c, k],
-                    ay[a, k] - cy[c, k],
-                    ax[a, k + 1] - cx[c, k + 1],
-                    ay[a, k + 1] - cy[c, k + 1],
+                    ax[k, a] - cx[k, c],
+                    ay[k, a] - cy[k, c],
+                    ax[k + 1, a] - cx[k + 1, c],
+                    ay[k + 1, a] - cy[k + 1, c],
                 )
                 if d_sq <= impact_sq:
                     if found == capacity:
@@ -161,23 +162,23 @@ def find_contacts_env(ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c
 @njit(cache=True)
 def first_leak_substep(ax, ay, a_speed, a_alive, dt, asset_x, asset_y, asset_r) -> np.ndarray:
     """(Na,) first substep whose chord passes within the asset; K if none (or dead)."""
-    na, steps = ax.shape[0], ax.shape[1] - 1
+    steps, na = ax.shape[0] - 1, ax.shape[1]
     first = np.full(na, steps, dtype=np.int64)
     radius_sq = asset_r * asset_r
     for a in range(na):
         if not a_alive[a]:
             continue
-        mid_x = 0.5 * (ax[a, 0] + ax[a, steps]) - asset_x
-        mid_y = 0.5 * (ay[a, 0] + ay[a, steps]) - asset_y
+        mid_x = 0.5 * (ax[0, a] + ax[steps, a]) - asset_x
+        mid_y = 0.5 * (ay[0, a] + ay[steps, a]) - asset_y
         reach = a_speed[a] * 0.5 * steps * dt + asset_r + 1e-3
         if mid_x * mid_x + mid_y * mid_y > reach * reach:
             continue
         for k in range(steps):
             d_sq = _chord_closest_sq(
-                ax[a, k] - asset_x,
-                ay[a, k] - asset_y,
-                ax[a, k + 1] - asset_x,
-                ay[a, k + 1] - asset_y,
+                ax[k, a] - asset_x,
+                ay[k, a] - asset_y,
+                ax[k + 1, a] - asset_x,
+                ay[k + 1, a] - asset_y,
             )
             if d_sq <= radius_sq:
                 first[a] = k
@@ -278,77 +279,100 @@ def resolve_env(sub, adv, com, dist, leak_at, a_alive, c_alive, eng, steps, key,
 
 @njit(cache=True)
 def _simulate_env(
-    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, key, counter, counts
-):
-    """The whole simulated part of a decision step for one environment, in place."""
-    nc, na = c_state.shape[0], a_state.shape[0]
+    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, key, counter, counts,
+    c_out, a_out, c_alive_out, a_alive_out, c_scratch, a_scratch,
+):  # fmt: skip
+    """The whole simulated part of a decision step for one environment.
+
+    Reads states and alive masks, writes the new ones into the `*_out` arrays (which may
+    be the inputs). `*_scratch` are `_side_scratch` arrays of each side.
+    """
     steps, dt = int(params[SUBSTEPS]), params[DT]
-    cx, cy = np.empty((nc, steps + 1)), np.empty((nc, steps + 1))
-    ax, ay = np.empty((na, steps + 1)), np.empty((na, steps + 1))
-    c_final, a_final = np.empty((nc, 5)), np.empty((na, 5))
-    c_speed, c_dev = np.zeros(nc), np.zeros(nc)
-    a_speed, a_dev = np.zeros(na), np.zeros(na)
-    for i in range(nc):
-        if c_alive[i]:
-            c_speed[i], c_dev[i] = rollout_unit(
-                c_state[i], c_ctrl[i], params, cx[i], cy[i], c_final[i]
-            )
-    for i in range(na):
-        if a_alive[i]:
-            a_speed[i], a_dev[i] = rollout_unit(
-                a_state[i], a_ctrl[i], params, ax[i], ay[i], a_final[i]
-            )
+    # indexing (not unpacking) keeps the C layout the vectorised rollout needs
+    c_paths, c_motion, c_work = c_scratch
+    a_paths, a_motion, a_work = a_scratch
+    cx, cy, c_speed, c_dev = c_paths[0], c_paths[1], c_motion[0], c_motion[1]
+    ax, ay, a_speed, a_dev = a_paths[0], a_paths[1], a_motion[0], a_motion[1]
+    c_alive_out[:] = c_alive
+    a_alive_out[:] = a_alive
+    # Units alive at the start move on; the dead stay where they were.
+    rollout_side(c_state, c_alive, c_ctrl, params, cx, cy, c_out, c_speed, c_dev, c_work)
+    rollout_side(a_state, a_alive, a_ctrl, params, ax, ay, a_out, a_speed, a_dev, a_work)
+    c_alive, a_alive = c_alive_out, a_alive_out
     sub, adv, com, dist = find_contacts_env(
         ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c_alive, dt, eng[IMPACT]
     )
     leak_at = first_leak_substep(
         ax, ay, a_speed, a_alive, dt, eng[ASSET_X], eng[ASSET_Y], eng[ASSET_R]
     )
-    # Units alive at the start move on; the dead stay where they were.
-    for i in range(nc):
-        if c_alive[i]:
-            for f in range(5):
-                c_state[i, f] = c_final[i, f]
-    for i in range(na):
-        if a_alive[i]:
-            for f in range(5):
-                a_state[i, f] = a_final[i, f]
     resolve_env(sub, adv, com, dist, leak_at, a_alive, c_alive, eng, steps, key, counter, counts)
     bound_x, bound_y = np.float32(eng[BOUND_X]), np.float32(eng[BOUND_Y])
     exited = 0
-    for i in range(na):
-        if a_alive[i] and (abs(a_state[i, 0]) > bound_x or abs(a_state[i, 1]) > bound_y):
+    for i in range(a_alive.shape[0]):
+        if a_alive[i] and (abs(a_out[i, 0]) > bound_x or abs(a_out[i, 1]) > bound_y):
             a_alive[i] = False
             exited += 1
     counts[3] = exited
     exited = 0
-    for i in range(nc):
-        if c_alive[i] and (abs(c_state[i, 0]) > bound_x or abs(c_state[i, 1]) > bound_y):
+    for i in range(c_alive.shape[0]):
+        if c_alive[i] and (abs(c_out[i, 0]) > bound_x or abs(c_out[i, 1]) > bound_y):
             c_alive[i] = False
             exited += 1
     counts[6] = exited
 
 
 @njit(cache=True)
-def _simulate_serial(
-    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts
-):
-    for b in range(c_state.shape[0]):
+def _side_scratch(n: int, steps: int):
+    """One side's scratch: paths (2, K+1, N), speeds and deviations (2, N), rollout work."""
+    return np.empty((2, steps + 1, n)), np.empty((2, n)), np.empty((9, n))
+
+
+@njit(cache=True)
+def _simulate_chunk(
+    first, last, c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys,
+    counters, counts, c_out, a_out, c_alive_out, a_alive_out,
+):  # fmt: skip
+    """Environments first..last-1, with one set of scratch arrays for all of them."""
+    steps = int(params[SUBSTEPS])
+    c_scratch = _side_scratch(c_state.shape[1], steps)
+    a_scratch = _side_scratch(a_state.shape[1], steps)
+    for b in range(first, last):
         _simulate_env(
-            c_state[b], a_state[b], c_alive[b], a_alive[b], c_ctrl[b], a_ctrl[b],
-            params, eng, keys[b], counters[b], counts[b],
+            c_state[b], a_state[b], c_alive[b], a_alive[b], c_ctrl[b], a_ctrl[b], params, eng,
+            keys[b], counters[b], counts[b], c_out[b], a_out[b], c_alive_out[b], a_alive_out[b],
+            c_scratch, a_scratch,
         )  # fmt: skip
+
+
+@njit(cache=True)
+def _simulate_serial(
+    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts,
+    c_out, a_out, c_alive_out, a_alive_out, chunks,
+):  # fmt: skip
+    _simulate_chunk(
+        0, c_state.shape[0], c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng,
+        keys, counters, counts, c_out, a_out, c_alive_out, a_alive_out,
+    )  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
 def _simulate_parallel(
-    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts
-):
-    for b in prange(c_state.shape[0]):
-        _simulate_env(
-            c_state[b], a_state[b], c_alive[b], a_alive[b], c_ctrl[b], a_ctrl[b],
-            params, eng, keys[b], counters[b], counts[b],
+    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts,
+    c_out, a_out, c_alive_out, a_alive_out, chunks,
+):  # fmt: skip
+    num_envs = c_state.shape[0]
+    for chunk in prange(chunks):
+        _simulate_chunk(
+            chunk * num_envs // chunks, (chunk + 1) * num_envs // chunks, c_state, a_state,
+            c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts, c_out, a_out,
+            c_alive_out, a_alive_out,
         )  # fmt: skip
+
+
+def parallel_chunks(num_envs: int) -> int:
+    """Blocks of environments a parallel driver hands out: a few per thread (balance),
+    each with its scratch arrays allocated once."""
+    return max(1, min(num_envs, 4 * numba.get_num_threads()))
 
 
 def simulate(
@@ -364,25 +388,22 @@ def simulate(
     counters: np.ndarray,
     counts: np.ndarray,
     parallel: bool,
+    out: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> None:
-    """Advance B environments one decision step in place (states and alive masks).
+    """Advance B environments one decision step.
 
     States (B, N, 5) float32, alive (B, N) bool, controls (B, N, 2) float32; `params`
     from `dynamics_params`, `eng` from `engagement_params`; keys / counters (B,) int64
     of the engagement stream (not advanced here: add `RANDOM_STREAMS` afterwards);
-    counts (B, 7) int64 receives the `COUNT_COLUMNS` events.
+    counts (B, 7) int64 receives the `COUNT_COLUMNS` events. The new states and alive
+    masks go to `out` = (c_state, a_state, c_alive, a_alive) arrays of the same shapes,
+    by default the inputs themselves (in place).
     """
+    if out is None:
+        out = (c_state, a_state, c_alive, a_alive)
     run = _simulate_parallel if parallel else _simulate_serial
+    chunks = parallel_chunks(c_state.shape[0]) if parallel else 1
     run(
-        c_state,
-        a_state,
-        c_alive,
-        a_alive,
-        c_controls,
-        a_controls,
-        params,
-        eng,
-        keys,
-        counters,
-        counts,
-    )
+        c_state, a_state, c_alive, a_alive, c_controls, a_controls, params, eng, keys,
+        counters, counts, *out, chunks,
+    )  # fmt: skip

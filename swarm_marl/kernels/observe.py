@@ -147,10 +147,11 @@ def _observe_env(
     obs_a,
     ll,
     converged,
+    fractions_out,
 ):
     mode = modes[b]
     sides = ((c_state, c_alive, c_prev, fits_c, 0), (a_state, a_alive, a_prev, fits_a, 1))
-    fractions = np.zeros(2, np.float32)
+    fractions = fractions_out[b]
     for state, alive, prev, fits, s in sides:
         weights, means, cov, resp, motion = fits
         mean_ll, done, count = _fit_side(
@@ -188,11 +189,12 @@ def _observe_serial(
     obs_a,
     ll,
     converged,
+    fractions,
 ):
     for b in range(c_state.shape[0]):
         _observe_env(
             b, c_state, c_alive, a_state, a_alive, modes, c_prev, a_prev, keys, counters,
-            time_left, params, low, high, fits_c, fits_a, obs_c, obs_a, ll, converged,
+            time_left, params, low, high, fits_c, fits_a, obs_c, obs_a, ll, converged, fractions,
         )  # fmt: skip
 
 
@@ -217,11 +219,12 @@ def _observe_parallel(
     obs_a,
     ll,
     converged,
+    fractions,
 ):
     for b in prange(c_state.shape[0]):
         _observe_env(
             b, c_state, c_alive, a_state, a_alive, modes, c_prev, a_prev, keys, counters,
-            time_left, params, low, high, fits_c, fits_a, obs_c, obs_a, ll, converged,
+            time_left, params, low, high, fits_c, fits_a, obs_c, obs_a, ll, converged, fractions,
         )  # fmt: skip
 
 

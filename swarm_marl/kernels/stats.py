@@ -543,7 +543,9 @@ def _e_step(
             value = 0.0
             if enabled[j]:
                 shifted = log_prob[j] - peak
-                if shifted > _EXP_CUT:
+                if shifted == 0.0:  # the peak component: exp(0) is exactly 1, skip the call
+                    value = 1.0
+                elif shifted > _EXP_CUT:
                     value = math.exp(shifted)
             resp[n, j] = value
             scale += value

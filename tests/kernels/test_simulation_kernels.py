@@ -62,8 +62,10 @@ def kernel_contacts(adversary, commander, a_controls, c_controls, impact=IMPACT)
     ax, ay, _, a_speed, a_dev = paths(adversary, a_controls)
     cx, cy, _, c_speed, c_dev = paths(commander, c_controls)
     a_alive, c_alive = np.ones(len(ax), bool), np.ones(len(cx), bool)
+    time_major = [np.ascontiguousarray(path.T) for path in (ax, ay, cx, cy)]  # (K+1, N)
+    tax, tay, tcx, tcy = time_major
     sub, adv, com, _ = find_contacts_env(
-        ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c_alive, PARAMS[0], impact
+        tax, tay, a_speed, a_dev, a_alive, tcx, tcy, c_speed, c_dev, c_alive, PARAMS[0], impact
     )
     listed = list(zip(sub.tolist(), adv.tolist(), com.tolist(), strict=True))
     assert listed == sorted(listed), "contacts come ordered by (substep, adversary, commander)"
@@ -209,3 +211,65 @@ def test_kernel_step_gives_the_torch_events_alive_masks_and_states(overrides):
     assert totals["eliminated"] > 100 and totals["leaked"] > 0
     if overrides:
         assert totals["commander_destroyed"] > 0 and totals["commander_expended"] > 0
+
+
+def test_rollout_beyond_the_series_range_matches_the_closed_form():
+    """Turn rates whose half-turn exceeds the series' range take the sin/cos branch."""
+    lim = CONFIG.dynamics
+    params = PARAMS.copy()
+    omega_max = 2.0  # |ω dt / 2| up to 0.1 > 0.05
+    params[4], params[6] = omega_max, omega_max
+    gen = np.random.default_rng(1)
+    n = 64
+    states = np.column_stack(
+        [
+            gen.uniform(-3000, 3000, n),
+            gen.uniform(-3000, 3000, n),
+            gen.uniform(-math.pi, math.pi, n),
+            gen.uniform(lim.v_min, lim.v_max, n),
+            gen.uniform(-omega_max, omega_max, n),
+        ]
+    )
+    controls = gen.uniform(-1, 1, (n, 2)) * [lim.u_v_max, omega_max]
+    states = states.astype(np.float32).astype(np.float64)
+    controls = controls.astype(np.float32).astype(np.float64)
+    xs, ys, _, _, _ = paths(states, controls, params)
+    x, y, theta = states[:, 0].copy(), states[:, 1].copy(), states[:, 2].copy()
+    v, w = states[:, 3].copy(), states[:, 4].copy()
+    for k in range(1, STEPS + 1):
+        v = np.clip(v + controls[:, 0] * lim.dt, lim.v_min, lim.v_max)
+        w = np.clip(w + controls[:, 1] * lim.dt, -omega_max, omega_max)
+        x = x - v / w * np.sin(theta) + v / w * np.sin(theta + w * lim.dt)
+        y = y + v / w * np.cos(theta) - v / w * np.cos(theta + w * lim.dt)
+        theta = theta + w * lim.dt
+        np.testing.assert_allclose(xs[:, k], x, atol=1e-4, rtol=0)
+        np.testing.assert_allclose(ys[:, k], y, atol=1e-4, rtol=0)
+
+
+def test_simulate_writes_out_arrays_and_leaves_the_inputs():
+    """With `out` the inputs stay as they were and the result is the in-place one."""
+    engine = SwarmEngagement("paper_s1", num_envs=4, seed=2, backend="numba")
+    params, eng = dynamics_params(engine.config.dynamics), engagement_params(engine.config)
+    c_controls = pursuit_controls(engine).numpy()
+    a_controls = engine.scripted_adversary_controls().numpy()
+    inputs = [t.numpy().copy() for t in (engine.commander_state, engine.adversary_state)]
+    inputs += [t.numpy().copy() for t in (engine.commander_alive, engine.adversary_alive)]
+    kept = [a.copy() for a in inputs]
+    rng = engine.engagement_rng
+    results = []
+    for parallel in (False, True):
+        out = tuple(np.empty_like(a) for a in inputs)
+        counts = np.zeros((4, len(COUNT_COLUMNS)), np.int64)
+        simulate(*inputs, c_controls, a_controls, params, eng, rng.keys.numpy(),
+                 rng.counters.numpy(), counts, parallel=parallel, out=out)  # fmt: skip
+        results.append((out, counts))
+    for a, b in zip(inputs, kept, strict=True):
+        assert np.array_equal(a, b)
+    in_place = [a.copy() for a in inputs]
+    counts = np.zeros((4, len(COUNT_COLUMNS)), np.int64)
+    simulate(*in_place, c_controls, a_controls, params, eng, rng.keys.numpy(),
+             rng.counters.numpy(), counts, parallel=False)  # fmt: skip
+    for out, out_counts in results:
+        assert np.array_equal(out_counts, counts)
+        for a, b in zip(out, in_place, strict=True):
+            assert np.array_equal(a, b)
