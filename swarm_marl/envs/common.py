@@ -70,6 +70,11 @@ def single_action(name: str, action: Any, size: int) -> torch.Tensor:
                 f"{name}: action dtype must be floating point (float16, float32 or float64), "
                 f"got {array.dtype}"
             )
+        if array.shape == (size,) and np.isfinite(array).all():
+            # numpy does check_action's clip and cast here (a fifth of torch's op cost);
+            # the result is a new array, so read-only actions are fine
+            clipped = np.minimum(np.maximum(array, -1.0), 1.0)  # np.clip: same, slower
+            return torch.from_numpy(clipped.astype(np.float32)[None])
         tensor = torch.tensor(array)  # a copy: read-only arrays are fine
     if tuple(tensor.shape) != (size,):
         raise ValueError(f"{name}: action must have shape ({size},), got {tuple(tensor.shape)}")
@@ -83,14 +88,23 @@ def episode_info(engine: SwarmEngagement, side: str = "commander", env: int = 0)
     """Numeric infos with fixed keys (`INFO_KEYS`): episode totals, alive counts, groups."""
     totals = engine.episode_totals
     decoded = engine.groups(side)
+    host = _host  # numpy reads: a fraction of the cost of indexing tensors one by one
     return {
-        "eliminated": int(totals["eliminated"][env]),
-        "leaked": int(totals["leaked"][env]),
-        "lost": int(totals["lost"][env]),
-        **{f"{name}_alive": int(units.alive[env].sum()) for name, units in engine.sides.items()},
-        "groups": int(decoded.group_count[env]) if decoded is not None else 0,
-        "step": int(engine.step_count[env]),
+        "eliminated": int(host(totals["eliminated"])[env]),
+        "leaked": int(host(totals["leaked"])[env]),
+        "lost": int(host(totals["lost"])[env]),
+        **{
+            f"{name}_alive": int(np.count_nonzero(host(units.alive)[env]))
+            for name, units in engine.sides.items()
+        },
+        "groups": int(host(decoded.group_count)[env]) if decoded is not None else 0,
+        "step": int(host(engine.step_count)[env]),
     }
+
+
+def _host(tensor: torch.Tensor) -> np.ndarray:
+    """numpy array of a tensor's values (a view for a CPU tensor)."""
+    return tensor.detach().cpu().numpy()
 
 
 class ViewRenderer:

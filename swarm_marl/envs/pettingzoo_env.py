@@ -228,10 +228,10 @@ class SwarmEngagementEnv(ParallelEnv):
             )
         tensors = self._action_tensors(actions)
         outcome = self.engine.step(tensors.get(COMMANDER), tensors.get(ADVERSARY))
-        terminated = bool(outcome.terminated[0])
-        truncated = bool(outcome.truncated[0])
+        terminated = bool(outcome.terminated.item())
+        truncated = bool(outcome.truncated.item())
         reward_of = {COMMANDER: outcome.reward, ADVERSARY: outcome.adversary_reward}
-        rewards = {agent: float(reward_of[agent][0]) for agent in self.agents}
+        rewards = {agent: float(reward_of[agent].item()) for agent in self.agents}
         observations = self._observations(outcome.observations)
         infos = self._infos()
         terminations = {agent: terminated for agent in self.agents}
@@ -259,7 +259,7 @@ class SwarmEngagementEnv(ParallelEnv):
 
     def _observations(self, observations: dict[str, torch.Tensor]) -> dict[str, np.ndarray]:
         """Observations of the agents acting this step (float32 numpy)."""
-        return {agent: observations[SIDE_OF[agent]][0].cpu().numpy() for agent in self.agents}
+        return {agent: observations[SIDE_OF[agent]].cpu().numpy()[0] for agent in self.agents}
 
     def _infos(self) -> dict[str, dict[str, int]]:
         return {agent: episode_info(self.engine, SIDE_OF[agent]) for agent in self.agents}

@@ -228,7 +228,7 @@ class SwarmTorchRLEnv(EnvBase):
             "eliminated": engine.episode_totals["eliminated"],
             "leaked": engine.episode_totals["leaked"],
             "lost": engine.episode_totals["lost"],
-            **{f"{name}_alive": side.alive.sum(1) for name, side in engine.sides.items()},
+            **{f"{name}_alive": _alive_counts(side.alive) for name, side in engine.sides.items()},
             "step": engine.step_count,
         }
         # copies: the engine updates some of these tensors in place
@@ -283,6 +283,17 @@ class SwarmTorchRLEnv(EnvBase):
 
     def __getstate__(self) -> dict:
         return {**super().__getstate__(), "_frames": None}  # figures do not pickle
+
+
+def _alive_counts(alive: torch.Tensor) -> torch.Tensor:
+    """(B,) int64 alive units per environment of a (B, N) mask.
+
+    On the CPU through numpy: at large B torch would run this on its thread pool, whose
+    threads then compete for the cores with the kernels' threads.
+    """
+    if alive.device.type == "cpu":
+        return torch.from_numpy(np.count_nonzero(alive.numpy(), axis=1).astype(np.int64))
+    return alive.sum(1)
 
 
 class FrozenRows:
