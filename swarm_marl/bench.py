@@ -1,4 +1,5 @@
-"""Benchmarks printed by `swarm-marl bench`: the engine step and the swarm statistics."""
+"""Benchmarks printed by `swarm-marl bench`: the engine step, the swarm statistics, the
+environment views, kernel compile time and engine cost per swarm size (`scale`)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ import numpy as np
 import torch
 
 from swarm_marl.baselines import pursuit_controls
-from swarm_marl.config import parse_override
+from swarm_marl.config import ConfigError, parse_override
+from swarm_marl.core.memory import estimate_step_bytes
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.stats import fit_gmm, fit_gmm_sklearn, kmeans, kmeans_sklearn
 from swarm_marl.stats.numba_backend import fit_gmm_numba, kmeans_numba
@@ -407,3 +409,139 @@ def benchmark_compile(scenario: str = "paper_s1") -> dict[str, float]:
             )
             times[label] = float(done.stdout.strip().splitlines()[-1])
     return times
+
+
+# --------------------------------------------------------------------------- scale
+SCALE_FACTORS = (1, 10, 100)
+"""Sizes of the scale family: the base scenario and its `envs/scale/<base>_x<N>.yaml`."""
+
+
+def scale_family() -> dict[str, dict[int, str]]:
+    """Base scenario -> {scale factor: scenario name or path} for every shipped
+    `envs/scale/<base>_x<N>.yaml` (scale 1: the base scenario itself)."""
+    from swarm_marl.paths import config_dirs
+
+    family: dict[str, dict[int, str]] = {}
+    for directory in config_dirs("envs"):
+        for path in sorted((directory / "scale").glob("*_x*.yaml")):
+            base, _, factor = path.stem.rpartition("_x")
+            if base and factor.isdigit():
+                family.setdefault(base, {1: base})[int(factor)] = str(path)
+    return family
+
+
+@dataclass
+class ScaleBenchRow:
+    """The full decision step (`engine.step`) of one scenario size, batch size and backend."""
+
+    scenario: str
+    scale: int
+    backend: str
+    num_envs: int
+    units: int  # controlled + adversary units per environment
+    steps: int = 0
+    seconds: float = 0.0
+    memory_mib: float = 0.0  # growth of the resident set while building and running
+    estimate_mib: float = 0.0  # the engine's memory guard estimate for this size
+    refused: str = ""  # the memory guard's message when it refused this size
+
+    @property
+    def ms_per_step(self) -> float:
+        return 1e3 * self.seconds / self.steps
+
+    @property
+    def env_steps_per_second(self) -> float:
+        return self.steps * self.num_envs / self.seconds
+
+    @property
+    def us_per_unit_step(self) -> float:
+        """Microseconds per unit and environment step: flat if cost grows linearly in N."""
+        return 1e6 * self.seconds / (self.steps * self.num_envs * self.units)
+
+
+def benchmark_scale(
+    bases: Sequence[str] | None = None,
+    scales: Sequence[int] = SCALE_FACTORS,
+    sizes: Sequence[int] = (1, 64),
+    backends: Sequence[str] = ("numba", "torch"),
+    steps: int | None = None,
+    budget_seconds: float = 2.0,
+    seed: int = 0,
+) -> list[ScaleBenchRow]:
+    """Engine cost per swarm size: `engine.step` under random group actions (`BenchActions`).
+
+    For each base scenario of `scale_family()` (all by default), each scale factor, batch
+    size and backend: two untimed warm-up steps, then `steps` timed steps (None: at least
+    3, then until `budget_seconds` of stepping or 100 steps). Finished environments are
+    reset between steps, untimed. Sizes the memory guard refuses come back as rows with
+    `refused` set.
+    """
+    family = scale_family()
+    unknown = sorted(set(bases or ()) - set(family))
+    if unknown:
+        raise ValueError(f"scale: no scale family for {unknown}; available: {sorted(family)}")
+    bases = list(bases or sorted(family))
+    for backend in backends:  # kernels load (or compile) here, not in the first row's figures
+        try:
+            warm = SwarmEngagement(bases[0], num_envs=1, seed=seed, backend=backend)
+        except ConfigError:  # refused by the memory guard: so will the rows be
+            continue
+        warm.step(BenchActions("random", 1, warm.action_size, seed=seed)())
+    rows = []
+    for base in bases:
+        for scale in scales:
+            scenario = family[base].get(scale)
+            if scenario is None:
+                continue
+            for num_envs in sizes:
+                for backend in backends:
+                    rows.append(
+                        _scale_case(
+                            base, scale, scenario, num_envs, backend, steps, budget_seconds, seed
+                        )
+                    )
+    return rows
+
+
+def _scale_case(base, scale, scenario, num_envs, backend, steps, budget, seed) -> ScaleBenchRow:
+    label = base if scale == 1 else f"{base}_x{scale}"
+    before = _rss_mib()
+    try:
+        engine = SwarmEngagement(scenario, num_envs=num_envs, seed=seed, backend=backend)
+    except ConfigError as exc:
+        return ScaleBenchRow(label, scale, backend, num_envs, 0, refused=str(exc))
+    units = engine.num_commander_units + engine.num_adversary_units
+    row = ScaleBenchRow(label, scale, backend, num_envs, units)
+    row.estimate_mib = (
+        estimate_step_bytes(
+            num_envs,
+            engine.num_commander_units,
+            engine.num_adversary_units,
+            engine.config.dynamics.substeps,
+            dense_pairs=backend == "torch",
+        )
+        / 2**20
+    )
+    draw = BenchActions("random", num_envs, engine.action_size, seed=seed)
+    engine.observe()
+    index = 0
+    while True:
+        if index >= 2:  # two warm-up steps
+            measured = index - 2
+            if steps is not None and measured >= steps:
+                break
+            if steps is None and measured >= 3 and (row.seconds >= budget or measured >= 100):
+                break
+        action = draw()
+        start = time.perf_counter()
+        out = engine.step(action)
+        if index >= 2:
+            row.seconds += time.perf_counter() - start
+            row.steps += 1
+        done = out.terminated | out.truncated
+        if bool(done.any()):
+            engine.reset(env_ids=done)
+            engine.observe(env_ids=done)
+        index += 1
+    row.memory_mib = max(_rss_mib() - before, 0.0)
+    return row

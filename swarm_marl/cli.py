@@ -23,9 +23,11 @@ from rich.table import Table
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
 from swarm_marl.bench import (
+    SCALE_FACTORS,
     benchmark_compile,
     benchmark_engine,
     benchmark_pettingzoo,
+    benchmark_scale,
     benchmark_stats,
     benchmark_torchrl,
 )
@@ -645,12 +647,48 @@ def _bench_compile(args: argparse.Namespace) -> None:
     )
 
 
+def _bench_scale(args: argparse.Namespace) -> None:
+    table = Table(title="engine cost per swarm size: full decision step, random group actions")
+    columns = ("scenario", "units", "backend", "B", "ms/step", "env-steps/s", "µs/unit-step")
+    for column in (*columns, "memory MiB", "guard MiB"):
+        table.add_column(column, justify="left" if column in ("scenario", "backend") else "right")
+    rows = benchmark_scale(
+        args.families or None, args.scales, args.scale_sizes, args.backends, args.steps
+    )
+    for row in rows:
+        if row.refused:
+            table.add_row(
+                row.scenario, "", row.backend, str(row.num_envs), "refused by the memory guard"
+            )
+            continue
+        table.add_row(
+            row.scenario,
+            f"{row.units:,}",
+            row.backend,
+            str(row.num_envs),
+            f"{row.ms_per_step:.2f}",
+            f"{row.env_steps_per_second:,.0f}",
+            f"{row.us_per_unit_step:.3f}",
+            f"{row.memory_mib:.0f}",
+            f"{row.estimate_mib:.0f}",
+        )
+    console.print(table)
+    console.print(
+        "µs/unit-step: time per unit and environment step (flat when cost grows linearly "
+        "with N); memory: growth of the resident set while building and running; guard: "
+        "the engine's memory estimate (SWARM_MARL_MEMORY_LIMIT_GB)."
+    )
+
+
 BENCH_TARGETS = {
     "compile": _bench_compile,
     "engine": _bench_engine,
     "stats": _bench_stats,
     "env": _bench_env,
+    "scale": _bench_scale,
 }
+BENCH_ALL = ("compile", "engine", "stats", "env")
+"""What `swarm-marl bench` runs with no target (`scale` takes minutes: ask for it)."""
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -658,7 +696,8 @@ def _bench(args: argparse.Namespace) -> int:
         f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads; "
         "engine rows time engine.step_controls only (controllers apart)"
     )
-    targets = BENCH_TARGETS if args.target == "all" else {args.target: BENCH_TARGETS[args.target]}
+    names = BENCH_ALL if args.target == "all" else (args.target,)
+    targets = {name: BENCH_TARGETS[name] for name in names}
     for run in targets.values():
         run(args)
     return 0
@@ -774,7 +813,9 @@ def build_parser() -> argparse.ArgumentParser:
     play.set_defaults(func=_play)
 
     bench = sub.add_parser(
-        "bench", help="benchmarks: kernel compile time, engine step, statistics, env views"
+        "bench",
+        help="benchmarks: kernel compile time, engine step, statistics, env views, "
+        "engine cost per swarm size (scale, only on request)",
     )
     bench.add_argument("target", nargs="?", default="all", choices=["all", *BENCH_TARGETS])
     bench.add_argument("--scenario", default="paper_s1")
@@ -794,6 +835,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--worst-case", action="store_true", help="also time swarms that overlap for the whole run"
     )
     bench.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    bench.add_argument(
+        "--families",
+        nargs="+",
+        default=[],
+        help="scale rows: base scenarios of envs/scale/ (default: all, e.g. paper_s1 paper_s2)",
+    )
+    bench.add_argument(
+        "--scales",
+        type=positive_int,
+        nargs="+",
+        default=list(SCALE_FACTORS),
+        help="scale rows: size factors (1 = the base scenario, 10 and 100 = envs/scale/)",
+    )
+    bench.add_argument(
+        "--scale-sizes", type=positive_int, nargs="+", default=[1, 64], help="scale rows: B"
+    )
     bench.add_argument(
         "--backends",
         nargs="+",

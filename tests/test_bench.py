@@ -1,0 +1,49 @@
+"""`swarm-marl bench scale`: engine cost per swarm size, on tiny settings (no timed asserts)."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from swarm_marl.bench import benchmark_scale, scale_family
+from swarm_marl.cli import main
+
+
+def test_scale_family_lists_the_shipped_sizes():
+    family = scale_family()
+    assert {"paper_s1", "paper_s2", "flank"} <= set(family)
+    for base, sizes in family.items():
+        assert sizes[1] == base
+        assert {10, 100} <= set(sizes), base
+
+
+def test_scale_rows_for_both_backends_with_per_unit_cost_and_memory():
+    rows = benchmark_scale(["paper_s1"], scales=[1, 10], sizes=[1, 2], steps=1)
+    assert [(r.scale, r.num_envs, r.backend) for r in rows] == [
+        (scale, b, backend) for scale in (1, 10) for b in (1, 2) for backend in ("numba", "torch")
+    ]
+    for row in rows:
+        assert not row.refused and row.steps == 1
+        assert row.units == (150 if row.scale == 1 else 1500)
+        assert math.isfinite(row.ms_per_step) and row.ms_per_step > 0
+        assert row.env_steps_per_second > 0 and row.us_per_unit_step > 0
+        assert row.memory_mib >= 0 and row.estimate_mib > 0
+
+
+def test_scale_reports_sizes_the_memory_guard_refuses(monkeypatch):
+    monkeypatch.setenv("SWARM_MARL_MEMORY_LIMIT_GB", "0.01")
+    (row,) = benchmark_scale(["paper_s1"], scales=[1], sizes=[1], backends=["numba"], steps=1)
+    assert row.refused and row.steps == 0
+
+
+def test_scale_rejects_an_unknown_family():
+    with pytest.raises(ValueError, match="no scale family"):
+        benchmark_scale(["paper_s9"], steps=1)
+
+
+def test_bench_scale_command_prints_the_table(capsys):
+    argv = ["bench", "scale", "--families", "paper_s2", "--scales", "1", "--scale-sizes", "2"]
+    assert main([*argv, "--steps", "1", "--backends", "numba"]) == 0
+    out = capsys.readouterr().out
+    assert "engine cost per swarm size" in out and "paper_s2" in out and "µs/unit-step" in out
