@@ -210,6 +210,9 @@ def _empty_fit(num_envs: int, n: int, k: int, keep: GaussianMixtureFit | None) -
     )
 
 
+_DECODE_VIEWS = ("centroids", "labels", "counts", "keys", "counters")  # per side
+
+
 class NumbaGroupController(GroupController):
     """`GroupController` whose decoding runs in one kernel call per side.
 
@@ -223,6 +226,7 @@ class NumbaGroupController(GroupController):
         self.params = decode_params(config)
         self.dim = 2 if config.action.group_features == "positions" else 4
         self.views = HostViews()
+        self._view_keys: dict[str | None, tuple[str, ...]] = {}
 
     def decode(self, action, state, alive, rng, side=None) -> DecodedAction:
         """(B, 1+4G) clipped action, (B, N, 5) state, (B, N) alive → per-unit controls."""
@@ -238,8 +242,11 @@ class NumbaGroupController(GroupController):
             if side is not None:
                 self._memory[side] = memory
         views = self.views
-        memory_views = [views(f"{side}.{i}", m) for i, m in enumerate(memory)]
-        counters = views(f"{side}.counters", rng.counters)
+        keys = self._view_keys.get(side)
+        if keys is None:
+            keys = self._view_keys[side] = tuple(f"{side}.{name}" for name in _DECODE_VIEWS)
+        memory_views = [views(key, m) for key, m in zip(keys, memory, strict=False)]
+        counters = views(keys[4], rng.counters)
         controls = np.empty((num_envs, n, 2), np.float32)
         slots = np.empty((num_envs, n), np.int64)
         means = np.empty((num_envs, groups, 2), np.float32)
@@ -252,7 +259,7 @@ class NumbaGroupController(GroupController):
             host(state),
             host(alive),
             *memory_views,
-            views(f"{side}.keys", rng.keys),
+            views(keys[3], rng.keys),
             counters,
             self.params,
             controls,
