@@ -467,6 +467,7 @@ def benchmark_scale(
     steps: int | None = None,
     budget_seconds: float = 2.0,
     seed: int = 0,
+    isolate: bool = True,
 ) -> list[ScaleBenchRow]:
     """Engine cost per swarm size: `engine.step` under random group actions (`BenchActions`).
 
@@ -475,36 +476,86 @@ def benchmark_scale(
     3, then until `budget_seconds` of stepping or 100 steps). Finished environments are
     reset between steps, untimed. Sizes the memory guard refuses come back as rows with
     `refused` set.
+
+    `isolate`: each row in a fresh process, so that its memory figure (peak resident
+    set over the process's size before building the engine, kernels already loaded) is
+    its own; without it the rows share this process and the figure is the growth of
+    its resident set, which memory freed by earlier rows hides.
     """
     family = scale_family()
     unknown = sorted(set(bases or ()) - set(family))
     if unknown:
         raise ValueError(f"scale: no scale family for {unknown}; available: {sorted(family)}")
-    bases = list(bases or sorted(family))
-    for backend in backends:  # kernels load (or compile) here, not in the first row's figures
-        try:
-            warm = SwarmEngagement(bases[0], num_envs=1, seed=seed, backend=backend)
-        except ConfigError:  # refused by the memory guard: so will the rows be
-            continue
-        warm.step(BenchActions("random", 1, warm.action_size, seed=seed)())
     rows = []
-    for base in bases:
+    for base in list(bases or sorted(family)):
         for scale in scales:
             scenario = family[base].get(scale)
             if scenario is None:
                 continue
             for num_envs in sizes:
                 for backend in backends:
-                    rows.append(
-                        _scale_case(
-                            base, scale, scenario, num_envs, backend, steps, budget_seconds, seed
-                        )
-                    )
+                    case = {
+                        "base": base,
+                        "scale": scale,
+                        "scenario": scenario,
+                        "num_envs": num_envs,
+                        "backend": backend,
+                        "steps": steps,
+                        "budget": budget_seconds,
+                        "seed": seed,
+                    }
+                    rows.append(_isolated_scale_case(case) if isolate else _scale_case(**case))
     return rows
 
 
-def _scale_case(base, scale, scenario, num_envs, backend, steps, budget, seed) -> ScaleBenchRow:
+_SCALE_CASE = """
+import dataclasses, json, sys
+from swarm_marl.bench import _scale_case
+print(json.dumps(dataclasses.asdict(_scale_case(**json.loads(sys.argv[1]), peak=True))))
+"""
+
+
+def _isolated_scale_case(case: dict[str, Any]) -> ScaleBenchRow:
+    import json
+    import subprocess
+    import sys
+
+    done = subprocess.run(
+        [sys.executable, "-c", _SCALE_CASE, json.dumps(case)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    return ScaleBenchRow(**json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def _peak_rss_mib() -> float:
+    """Peak resident memory of this process so far, MiB (Linux: ru_maxrss is in KiB)."""
+    import resource
+
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _scale_case(
+    base: str,
+    scale: int,
+    scenario: str,
+    num_envs: int,
+    backend: str,
+    steps: int | None,
+    budget: float,
+    seed: int,
+    peak: bool = False,
+) -> ScaleBenchRow:
+    """One row. `peak`: memory is this process's peak resident set over its size before
+    the engine (a fresh process's); otherwise the growth of its current resident set."""
     label = base if scale == 1 else f"{base}_x{scale}"
+    try:  # kernels load (or compile) here, not in this row's figures
+        warm = SwarmEngagement(base, num_envs=1, seed=seed, backend=backend)
+        warm.step(BenchActions("random", 1, warm.action_size, seed=seed)())
+        del warm
+    except ConfigError:  # refused by the memory guard: so will this row be
+        pass
     before = _rss_mib()
     try:
         engine = SwarmEngagement(scenario, num_envs=num_envs, seed=seed, backend=backend)
@@ -543,5 +594,6 @@ def _scale_case(base, scale, scenario, num_envs, backend, steps, budget, seed) -
             engine.reset(env_ids=done)
             engine.observe(env_ids=done)
         index += 1
-    row.memory_mib = max(_rss_mib() - before, 0.0)
+    after = _peak_rss_mib() if peak else _rss_mib()
+    row.memory_mib = max(after - before, 0.0)
     return row

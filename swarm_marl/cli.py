@@ -656,10 +656,8 @@ def _bench_scale(args: argparse.Namespace) -> None:
         args.families or None, args.scales, args.scale_sizes, args.backends, args.steps
     )
     for row in rows:
-        if row.refused:
-            table.add_row(
-                row.scenario, "", row.backend, str(row.num_envs), "refused by the memory guard"
-            )
+        if row.refused:  # the memory guard's message names the limit
+            table.add_row(row.scenario, "", row.backend, str(row.num_envs), "refused")
             continue
         table.add_row(
             row.scenario,
@@ -675,8 +673,9 @@ def _bench_scale(args: argparse.Namespace) -> None:
     console.print(table)
     console.print(
         "µs/unit-step: time per unit and environment step (flat when cost grows linearly "
-        "with N); memory: growth of the resident set while building and running; guard: "
-        "the engine's memory estimate (SWARM_MARL_MEMORY_LIMIT_GB)."
+        "with N); memory: peak resident set of the row's own process over its size before "
+        "building the engine; guard: the engine's memory estimate; refused: over the guard's "
+        "limit (SWARM_MARL_MEMORY_LIMIT_GB)."
     )
 
 

@@ -19,7 +19,7 @@ def test_scale_family_lists_the_shipped_sizes():
 
 
 def test_scale_rows_for_both_backends_with_per_unit_cost_and_memory():
-    rows = benchmark_scale(["paper_s1"], scales=[1, 10], sizes=[1, 2], steps=1)
+    rows = benchmark_scale(["paper_s1"], scales=[1, 10], sizes=[1, 2], steps=1, isolate=False)
     assert [(r.scale, r.num_envs, r.backend) for r in rows] == [
         (scale, b, backend) for scale in (1, 10) for b in (1, 2) for backend in ("numba", "torch")
     ]
@@ -33,13 +33,21 @@ def test_scale_rows_for_both_backends_with_per_unit_cost_and_memory():
 
 def test_scale_reports_sizes_the_memory_guard_refuses(monkeypatch):
     monkeypatch.setenv("SWARM_MARL_MEMORY_LIMIT_GB", "0.01")
-    (row,) = benchmark_scale(["paper_s1"], scales=[1], sizes=[1], backends=["numba"], steps=1)
+    (row,) = benchmark_scale(
+        ["paper_s1"], scales=[1], sizes=[1], backends=["numba"], steps=1, isolate=False
+    )
     assert row.refused and row.steps == 0
 
 
 def test_scale_rejects_an_unknown_family():
     with pytest.raises(ValueError, match="no scale family"):
         benchmark_scale(["paper_s9"], steps=1)
+
+
+def test_an_isolated_row_reports_its_own_peak_memory():
+    (row,) = benchmark_scale(["paper_s2"], scales=[10], sizes=[2], backends=["numba"], steps=1)
+    assert row.units == 1000 and row.steps == 1 and row.ms_per_step > 0
+    assert row.memory_mib > 0  # a fresh process: the engine's own allocations show
 
 
 def test_bench_scale_command_prints_the_table(capsys):
