@@ -529,11 +529,27 @@ def _isolated_scale_case(case: dict[str, Any]) -> ScaleBenchRow:
     return ScaleBenchRow(**json.loads(done.stdout.strip().splitlines()[-1]))
 
 
-def _peak_rss_mib() -> float:
-    """Peak resident memory of this process so far, MiB (Linux: ru_maxrss is in KiB)."""
-    import resource
+def _status_mib(field: str) -> float:
+    """A memory line of /proc/self/status (`VmRSS`, `VmHWM`) in MiB; 0 where unavailable."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith(f"{field}:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    return 0.0
 
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+def _reset_peak_rss() -> bool:
+    """Restart this process's peak resident set (`VmHWM`) from its current size (Linux
+    /proc/self/clear_refs); False where that is not possible."""
+    try:
+        with open("/proc/self/clear_refs", "w") as refs:
+            refs.write("5")
+    except OSError:
+        return False
+    return True
 
 
 def _scale_case(
@@ -547,8 +563,10 @@ def _scale_case(
     seed: int,
     peak: bool = False,
 ) -> ScaleBenchRow:
-    """One row. `peak`: memory is this process's peak resident set over its size before
-    the engine (a fresh process's); otherwise the growth of its current resident set."""
+    """One row. `peak`: memory is this process's peak resident set while building and
+    running the engine over its size before (in a fresh process, whose earlier peaks,
+    e.g. loading kernels, are cleared first where Linux allows); otherwise the growth
+    of its current resident set."""
     label = base if scale == 1 else f"{base}_x{scale}"
     try:  # kernels load (or compile) here, not in this row's figures
         warm = SwarmEngagement(base, num_envs=1, seed=seed, backend=backend)
@@ -556,6 +574,7 @@ def _scale_case(
         del warm
     except ConfigError:  # refused by the memory guard: so will this row be
         pass
+    peak = peak and _reset_peak_rss()
     before = _rss_mib()
     try:
         engine = SwarmEngagement(scenario, num_envs=num_envs, seed=seed, backend=backend)
@@ -594,6 +613,6 @@ def _scale_case(
             engine.reset(env_ids=done)
             engine.observe(env_ids=done)
         index += 1
-    after = _peak_rss_mib() if peak else _rss_mib()
+    after = _status_mib("VmHWM") if peak else _rss_mib()
     row.memory_mib = max(after - before, 0.0)
     return row
