@@ -15,9 +15,10 @@ $(STAMP): pyproject.toml constraints.txt
 setup: $(STAMP)
 
 # Main job: train the TD3 commander on the short `quick` curriculum (easy, then
-# paper_s1) with the small network; writes runs/quick-td3_small-seed0-<time>/.
+# paper_s1) with the small network started from the heuristic commander's data;
+# writes runs/quick-td3_prior-seed0-<time>/.
 train: setup
-	$(BIN)/swarm-marl train quick --agent td3_small
+	$(BIN)/swarm-marl train quick --agent td3_prior
 
 test: setup
 	$(BIN)/python -m pytest

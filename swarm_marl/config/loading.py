@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import re
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,22 @@ from swarm_marl.config.schema import ScenarioConfig, safe_name
 from swarm_marl.paths import available_names, resolve_config_path
 
 
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1's safe loader, reading `1e-4` (no dot) as a float as YAML 1.2 does."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"),
+)
+
+
+def load_yaml_text(text: str) -> Any:
+    """Parse YAML (config files and `--set` values) with `_Loader`."""
+    return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+
+
 class ConfigError(ValueError):
     """A configuration problem; the message names the key and what is allowed."""
 
@@ -21,7 +38,7 @@ class ConfigError(ValueError):
 def read_yaml(path: Path) -> dict[str, Any]:
     """Read a YAML mapping, with a clear error for anything else."""
     try:
-        data = yaml.safe_load(path.read_text())
+        data = load_yaml_text(path.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
     except (OSError, UnicodeDecodeError) as exc:
@@ -40,7 +57,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     if not sep or not key:
         raise ConfigError(f"override {text!r}: expected key.sub=value")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else None
+        value = load_yaml_text(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
         raise ConfigError(f"override {text!r}: value is not valid YAML: {exc}") from exc
     return key.split("."), value

@@ -66,6 +66,18 @@ def test_overrides_apply_with_dotted_keys_and_list_indices():
     assert config.engagement.expend_interceptors is True
 
 
+def test_exponent_numbers_without_a_dot_read_as_floats(tmp_path):
+    from swarm_marl.train import load_run_config
+
+    config = load_run_config("quick", "td3_small", ["agent.optim.actor_lr=1e-5"])
+    assert config.agent.optim.actor_lr == 1e-5
+    path = tmp_path / "s.yaml"
+    path.write_text("extends: paper_s1\nreward: {time: -5E-2}\nname: 1e3x\n")
+    config = load_scenario(path)
+    assert config.reward.time == -0.05
+    assert load_scenario("paper_s1", ["map.width=8e3"]).map.width == 8000.0
+
+
 @pytest.mark.parametrize(
     ("override", "message"),
     [
