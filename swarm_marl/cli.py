@@ -329,8 +329,19 @@ def _train_seeds(args: argparse.Namespace) -> int:
             return result.exit_code or 130
     payload = _evaluate_seeds(base, folders)
     atomic_write_text(root / "evaluation.json", json.dumps(payload, indent=2) + "\n")
+    from swarm_marl.train.metrics import plot_seed_curves
+
+    levels = {
+        name: group["metrics"]["return"]["iqm"]
+        for name, group in payload["aggregate"]["groups"].items()
+        if name in ("heuristic", "random")
+    }
+    label = f"{base.agent.name}, {len(folders)} seeds"
+    plot_seed_curves({label: list(folders.values())}, root / "reward_curves.png", levels)
     console.print(
-        f"evaluation of all seeds: {escape(str(root / 'evaluation.json'))}", soft_wrap=True
+        f"evaluation of all seeds: {escape(str(root / 'evaluation.json'))}; curves of all "
+        f"seeds: {escape(str(root / 'reward_curves.png'))}",
+        soft_wrap=True,
     )
     return 0
 

@@ -141,6 +141,7 @@ def test_the_job_ends_with_all_seeds_next_to_the_baselines(job):
         assert improvement["over"] == "heuristic" and improvement["metric"] == "return"
         assert 0.0 <= improvement["ci"][0] <= improvement["value"] <= improvement["ci"][1] <= 1.0
     assert "probability_of_improvement" not in groups["heuristic"]
+    assert (job["dir"] / "reward_curves.png").read_bytes()[:4] == b"\x89PNG"
     # two runs: the IQM is their mean
     returns = [payload["results"][f"paper_easy: seed{k}"]["return"] for k in (0, 1)]
     assert groups["TD3"]["metrics"]["return"]["iqm"] == pytest.approx(sum(returns) / 2)

@@ -232,6 +232,50 @@ def plot_reward_curve(metrics_path: Path, out: Path) -> Path | None:
     return atomic_write(out, lambda temporary: temporary.write_bytes(buffer.getvalue()))
 
 
+def seed_curves(run_dirs: list[Path], key: str = "eval/return") -> tuple[list, list, list, list]:
+    """Frames evaluated by every run, and the mean, minimum and maximum of `key` there."""
+    per_run = [dict(read_metrics(Path(d) / "metrics.csv").get(key, [])) for d in run_dirs]
+    frames = sorted(set.intersection(*(set(run) for run in per_run))) if per_run else []
+    values = [[run[f] for run in per_run] for f in frames]
+    mean = [sum(v) / len(v) for v in values]
+    return frames, mean, [min(v) for v in values], [max(v) for v in values]
+
+
+def plot_seed_curves(
+    groups: dict[str, list[Path]], out: Path, levels: dict[str, float] | None = None
+) -> Path | None:
+    """Evaluation return over frames for groups of runs (seeds): mean line, min-max band;
+    `levels` adds horizontal reference lines (e.g. the heuristic and random commanders)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(7, 4), dpi=100)
+    FigureCanvasAgg(figure)
+    ax = figure.add_subplot()
+    drawn = False
+    for label, runs in groups.items():
+        frames, mean, low, high = seed_curves(runs)
+        if not frames:
+            continue
+        (line,) = ax.plot(frames, mean, "o-", lw=2, ms=3, label=f"{label} (mean of {len(runs)})")
+        ax.fill_between(frames, low, high, color=line.get_color(), alpha=0.2, lw=0)
+        drawn = True
+    if not drawn:
+        return None
+    styles = {"heuristic": ("#2ca02c", "--"), "random": ("#7f7f7f", ":")}
+    for name, level in (levels or {}).items():
+        colour, style = styles.get(name, ("#000000", "-."))
+        ax.axhline(level, color=colour, ls=style, lw=1.5, label=f"{name} commander (final stage)")
+    ax.set_xlabel("environment frames (decision steps)")
+    ax.set_ylabel("evaluation return (band: min-max over seeds)")
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    return atomic_write(out, lambda temporary: temporary.write_bytes(buffer.getvalue()))
+
+
 __all__ = [
     "EpisodeReturns",
     "MetricsLog",
@@ -239,5 +283,7 @@ __all__ = [
     "eval_status",
     "perf_metrics",
     "plot_reward_curve",
+    "plot_seed_curves",
     "read_metrics",
+    "seed_curves",
 ]

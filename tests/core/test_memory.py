@@ -59,7 +59,7 @@ def test_the_numba_backend_is_not_charged_for_a_dense_pair_pass(monkeypatch):
     assert estimate_step_bytes(1, 30_000, 30_000, 10, dense_pairs=False) < 0.1 * GB
     engine = SwarmEngagement("paper_s1", num_envs=1, overrides=_three_groups_of(10_000))
     assert engine.backend == "numba"  # 30,000 vs 30,000: refused with torch, fine here
-    with pytest.raises(ConfigError, match="over the limit of 1.0 GB"):
+    with pytest.raises(ConfigError, match=r"over the limit of 1\.0 GB"):
         SwarmEngagement("paper_s1", num_envs=100_000)  # units alone still count
 
 

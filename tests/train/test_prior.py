@@ -118,3 +118,18 @@ def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path
     assert "prior: 256 heuristic frames" in out and "warm start 8 updates" in out
     series = read_metrics(folder / "metrics.csv")
     assert "pretrain/bc" in series and "loss/bc" in series
+
+
+def test_seed_curves_average_the_frames_every_run_evaluated(tmp_path):
+    from swarm_marl.train.metrics import plot_seed_curves, seed_curves
+
+    runs = []
+    for index, rows in enumerate([[(0, 1.0), (10, 3.0)], [(0, 3.0), (10, 5.0), (20, 9.0)]]):
+        folder = tmp_path / f"seed{index}"
+        folder.mkdir()
+        lines = ["frames,key,value"] + [f"{f},eval/return,{v}" for f, v in rows]
+        (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
+        runs.append(folder)
+    assert seed_curves(runs) == ([0, 10], [2.0, 4.0], [1.0, 3.0], [3.0, 5.0])
+    out = plot_seed_curves({"td3": runs}, tmp_path / "curves.png", {"heuristic": 4.5})
+    assert out is not None and (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
