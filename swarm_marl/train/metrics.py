@@ -188,25 +188,44 @@ def eval_status(last_eval: dict[str, float]) -> str:
     )
 
 
-def plot_reward_curve(metrics_path: Path, out: Path) -> Path | None:
-    """Evaluation return (and train episode return) against frames, stage changes marked."""
+BASELINE_STYLES = {"heuristic": ("#2ca02c", "--"), "random": ("#7f7f7f", ":")}
+
+
+def _new_axes():
+    """A 7 x 4 inch figure with one axes, drawn off-screen (Agg)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
+    figure = Figure(figsize=(7, 4), dpi=100)
+    FigureCanvasAgg(figure)
+    return figure, figure.add_subplot()
+
+
+def _finish_and_save(figure, ax, ylabel: str, out: Path) -> Path:
+    """Frames on x, `ylabel` on y, legend and grid; written atomically as PNG."""
+    ax.set_xlabel("environment frames (decision steps)")
+    ax.set_ylabel(ylabel)
+    ax.legend(loc="lower right", fontsize=8)
+    ax.grid(alpha=0.3)
+    figure.tight_layout()
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png")
+    return atomic_write(out, lambda temporary: temporary.write_bytes(buffer.getvalue()))
+
+
+def plot_reward_curve(metrics_path: Path, out: Path) -> Path | None:
+    """Evaluation return (and train episode return) against frames, stage changes marked."""
     series = read_metrics(metrics_path)
     if "eval/return" not in series:
         return None
-    figure = Figure(figsize=(7, 4), dpi=100)
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot()
+    figure, ax = _new_axes()
     if "train/episode_return" in series:
         x, y = zip(*series["train/episode_return"], strict=True)
         ax.plot(x, y, color="#9ecae1", lw=1, label="train episodes (mean per batch)")
     x, y = zip(*series["eval/return"], strict=True)
     ax.plot(x, y, "o-", color="#08519c", lw=2, label="evaluation (deterministic)")
     stage_start = max((f for f, _ in series.get("curriculum/stage", [])), default=0)
-    styles = {"heuristic": ("#2ca02c", "--"), "random": ("#7f7f7f", ":")}
-    for name, (colour, style) in styles.items():
+    for name, (colour, style) in BASELINE_STYLES.items():
         if f"baseline/{name}/return" in series:  # measured on the final stage only
             level = series[f"baseline/{name}/return"][-1][1]
             ax.hlines(level, stage_start, x[-1], colors=colour, linestyles=style, lw=1.5,
@@ -222,14 +241,7 @@ def plot_reward_curve(metrics_path: Path, out: Path) -> Path | None:
                 fontsize=8,
                 va="top",
             )
-    ax.set_xlabel("environment frames (decision steps)")
-    ax.set_ylabel("episode return")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
-    figure.tight_layout()
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png")
-    return atomic_write(out, lambda temporary: temporary.write_bytes(buffer.getvalue()))
+    return _finish_and_save(figure, ax, "episode return", out)
 
 
 def seed_curves(run_dirs: list[Path], key: str = "eval/return") -> tuple[list, list, list, list]:
@@ -246,12 +258,7 @@ def plot_seed_curves(
 ) -> Path | None:
     """Evaluation return over frames for groups of runs (seeds): mean line, min-max band;
     `levels` adds horizontal reference lines (e.g. the heuristic and random commanders)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    figure = Figure(figsize=(7, 4), dpi=100)
-    FigureCanvasAgg(figure)
-    ax = figure.add_subplot()
+    figure, ax = _new_axes()
     drawn = False
     for label, runs in groups.items():
         frames, mean, low, high = seed_curves(runs)
@@ -262,18 +269,10 @@ def plot_seed_curves(
         drawn = True
     if not drawn:
         return None
-    styles = {"heuristic": ("#2ca02c", "--"), "random": ("#7f7f7f", ":")}
     for name, level in (levels or {}).items():
-        colour, style = styles.get(name, ("#000000", "-."))
+        colour, style = BASELINE_STYLES.get(name, ("#000000", "-."))
         ax.axhline(level, color=colour, ls=style, lw=1.5, label=f"{name} commander (final stage)")
-    ax.set_xlabel("environment frames (decision steps)")
-    ax.set_ylabel("evaluation return (band: min-max over seeds)")
-    ax.legend(loc="lower right", fontsize=8)
-    ax.grid(alpha=0.3)
-    figure.tight_layout()
-    buffer = io.BytesIO()
-    figure.savefig(buffer, format="png")
-    return atomic_write(out, lambda temporary: temporary.write_bytes(buffer.getvalue()))
+    return _finish_and_save(figure, ax, "evaluation return (band: min-max over seeds)", out)
 
 
 __all__ = [
