@@ -333,7 +333,7 @@ def _train_seeds(args: argparse.Namespace) -> int:
 
     levels = {
         name: group["metrics"]["return"]["iqm"]
-        for name, group in payload["aggregate"]["groups"].items()
+        for name, group in payload.get("aggregate", {}).get("groups", {}).items()
         if name in ("heuristic", "random")
     }
     label = f"{base.agent.name}, {len(folders)} seeds"

@@ -245,8 +245,10 @@ def plot_reward_curve(metrics_path: Path, out: Path) -> Path | None:
 
 
 def seed_curves(run_dirs: list[Path], key: str = "eval/return") -> tuple[list, list, list, list]:
-    """Frames evaluated by every run, and the mean, minimum and maximum of `key` there."""
-    per_run = [dict(read_metrics(Path(d) / "metrics.csv").get(key, [])) for d in run_dirs]
+    """Frames evaluated by every run (with a metrics file), and the mean, minimum and
+    maximum of `key` there."""
+    files = [Path(d) / "metrics.csv" for d in run_dirs]
+    per_run = [dict(read_metrics(path).get(key, [])) for path in files if path.is_file()]
     frames = sorted(set.intersection(*(set(run) for run in per_run))) if per_run else []
     values = [[run[f] for run in per_run] for f in frames]
     mean = [sum(v) / len(v) for v in values]
