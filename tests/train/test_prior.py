@@ -133,3 +133,30 @@ def test_seed_curves_average_the_frames_every_run_evaluated(tmp_path):
     assert seed_curves(runs) == ([0, 10], [2.0, 4.0], [1.0, 3.0], [3.0, 5.0])
     out = plot_seed_curves({"td3": runs}, tmp_path / "curves.png", {"heuristic": 4.5})
     assert out is not None and (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_same_config_and_seed_give_the_same_metrics(tmp_path):
+    """Reproducibility on one machine: every logged figure but the timings is equal."""
+    options = [
+        *PRIOR,
+        "agent.prior.pretrain_updates=4",
+        "agent.prior.bc_alpha=0.5",
+        "total_frames=256",
+        "eval_every_frames=128",
+        "eval_episodes=2",
+        "agent.collector.num_envs=8",
+        "agent.collector.frames_per_batch=64",
+        "agent.collector.init_random_frames=64",
+        "agent.collector.updates_per_batch=2",
+        "seed=3",
+    ]
+    sets = [arg for option in options for arg in ("--set", option)]
+    rows = []
+    for name in ("a", "b"):
+        folder = tmp_path / name
+        command = ["train", "quick", "--agent", "td3_small", *sets, "--run-dir", str(folder)]
+        assert main(command) == 0
+        series = read_metrics(folder / "metrics.csv")
+        rows.append({key: value for key, value in series.items() if not key.startswith("perf/")})
+    assert rows[0] == rows[1]
+    assert "eval/return" in rows[0] and "loss/bc" in rows[0]
