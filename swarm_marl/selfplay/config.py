@@ -216,15 +216,12 @@ def _check_training_overrides(config: SelfPlayConfig) -> None:
 
     for role in ("commander", "adversary"):
         overrides = [*config.training_overrides, *config.role_overrides.get(role, [])]
+        if role == "adversary":  # validated as the run it becomes (its pool is made later)
+            overrides = ["side=adversary", "opponent=pool:pool/commander", *overrides]
         try:
-            run = load_run_config(config.curriculum, config.agent, overrides)
+            load_run_config(config.curriculum, config.agent, overrides)
         except ConfigError as exc:
             raise ConfigError(f"{role} best responses: {exc}") from None
-        if role == "adversary" and run.agent.prior.source != "none":
-            raise ConfigError(
-                "adversary best responses: agent.prior.source is the commander's heuristic; "
-                "set it in role_overrides.commander instead of training_overrides"
-            )
 
 
 __all__ = [

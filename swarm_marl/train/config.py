@@ -106,12 +106,35 @@ class CollectorConfig(Section):
         return self
 
 
-class PriorConfig(Section):
-    """Prior data from the heuristic commander (commander runs only; see `train/prior.py`)."""
+def _check_prior_side(source: str, side: str) -> None:
+    """The prior's policy must act for the learning side (the heuristic: the commander)."""
+    if source == "heuristic" and side != "commander":
+        raise ValueError(
+            "agent.prior.source='heuristic' is the commander's heuristic; use "
+            "agent.prior.source=none or policy:<an adversary policy> when the adversary learns"
+        )
+    if source.startswith("policy:"):
+        from swarm_marl.snapshots import CheckpointError, load_policy_file
 
-    source: Literal["none", "heuristic"] = "none"
+        try:
+            policy_side = load_policy_file(source.partition(":")[2])["side"]
+        except CheckpointError as exc:
+            raise ValueError(f"agent.prior.source: {exc}") from None
+        if policy_side != side:
+            raise ValueError(
+                f"agent.prior.source: {source!r} is a {policy_side} policy and the {side} learns"
+            )
+
+
+class PriorConfig(Section):
+    """Prior data from a reference policy (see `train/prior.py`)."""
+
+    source: str = "none"
+    """`none`, `heuristic` (the heuristic commander; commander runs only) or
+    `policy:<file or run folder>` (a saved policy of the learning side, played
+    deterministically)."""
     frames: PositiveInt = 16_384
-    """Heuristic transitions collected at the start of each stage (its own buffer)."""
+    """Prior transitions collected at the start of each stage (their own buffer)."""
     ratio: Annotated[float, Field(ge=0, lt=1)] = 0.5
     """Share of every update batch drawn from the prior buffer (RLPD: 0.5)."""
     bc_alpha: Annotated[float, Field(ge=0)] = 0.0
@@ -123,6 +146,16 @@ class PriorConfig(Section):
     pretrain_lr: PositiveFloat = 1e-3
     """Learning rate of the warm start's cloning steps (an optimiser of their own; the
     actor's TD3 optimiser starts afterwards)."""
+
+    @model_validator(mode="after")
+    def _known_source(self) -> PriorConfig:
+        kind, _, target = self.source.partition(":")
+        if self.source in ("none", "heuristic") or (kind == "policy" and target):
+            return self
+        raise ValueError(
+            f"agent.prior.source: {self.source!r} is not a prior source; expected 'none', "
+            "'heuristic' or 'policy:<file or run folder>'"
+        )
 
 
 class AgentConfig(Section):
@@ -225,11 +258,7 @@ class RunConfig(Section):
         from swarm_marl.opponents import parse_side_spec
 
         other = "adversary" if self.side == "commander" else "commander"
-        if self.agent.prior.source != "none" and self.side != "commander":
-            raise ValueError(
-                f"agent.prior.source={self.agent.prior.source!r} is the commander's heuristic; "
-                "use agent.prior.source=none when the adversary learns"
-            )
+        _check_prior_side(self.agent.prior.source, self.side)
         if self.opponent is None:
             if self.side == "adversary":
                 raise ValueError(

@@ -86,6 +86,8 @@ class Learner:
     """Prior transitions (a flat TensorDict) of the current stage, or None."""
     prior_stage: int = -1
     """The stage `prior` was collected on."""
+    side: str = "commander"
+    """The learning side (its action key is the cloning target)."""
 
     @classmethod
     def build(cls, config: RunConfig, env) -> Learner:
@@ -101,6 +103,7 @@ class Learner:
             exploration=builders.make_exploration(agent, env, side),
             optimizers=dict(builders.make_optimizer(agent, loss)),
             replay=builders.make_replay_buffer(agent, config.device),
+            side=side,
         )
 
     def state_dict(self) -> dict[str, Any]:
@@ -138,7 +141,7 @@ class Learner:
         if self.prior is None or alpha == 0:
             return actor_loss, {"loss/actor": actor_loss.item()}
         from_prior = builders.prior_batch_size(agent)
-        bc = behaviour_cloning_loss(self.actor, sample[sample.shape[0] - from_prior :])
+        bc = behaviour_cloning_loss(self.actor, sample[sample.shape[0] - from_prior :], self.side)
         scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
         return scale * actor_loss + bc, {"loss/actor": actor_loss.item(), "loss/bc": bc.item()}
 
@@ -181,7 +184,7 @@ class Learner:
                 break
             rows = torch.randint(0, self.prior.shape[0], (agent.replay.batch_size,))
             sample = self.prior[rows]
-            bc_loss = behaviour_cloning_loss(self.actor, sample)
+            bc_loss = behaviour_cloning_loss(self.actor, sample, self.side)
             _step(cloning, bc_loss, clip)
             q_loss, _ = self.loss.value_loss(sample)
             _step(self.optimizers["critic"], q_loss, clip)
@@ -421,10 +424,13 @@ class TrainingRun:
             self.agent.collector.frames_per_batch,
             self.agent.loss.reward_scale,
             seed=seed,
+            source=cfg.source,
+            side=self.config.side,
         )
         self.learner.set_prior(prior)
         self.learner.prior_stage = stage
-        message = f"prior: {prior.shape[0]:,} heuristic frames ({time.perf_counter() - tick:.1f} s)"
+        elapsed = time.perf_counter() - tick
+        message = f"prior: {prior.shape[0]:,} frames of {cfg.source} ({elapsed:.1f} s)"
         if self.frames == 0 and self.updates == 0 and cfg.pretrain_updates:
             tick = time.perf_counter()
             figures = self.learner.pretrain(self.agent, cfg.pretrain_updates, stop)

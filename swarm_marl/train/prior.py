@@ -1,11 +1,13 @@
-"""Prior data: the heuristic commander's transitions, for replay and behaviour cloning.
+"""Prior data: a reference policy's transitions, for replay and behaviour cloning.
 
-The heuristic acts in the commander's own 21-number action space, so its transitions
-are ordinary TD3 data. `collect_prior` plays it in the training environment (same
-stage, same opponent) through a TorchRL `Collector`; the learner keeps them in a
-buffer of their own, samples every update batch half from it and half from online
-data (RLPD's symmetric sampling, Ball et al. 2023) and can add a behaviour-cloning
-term towards the heuristic's actions to the actor loss (TD3+BC, Fujimoto & Gu 2021).
+The reference is the heuristic commander (`agent.prior.source=heuristic`) or a saved
+policy of the learning side (`policy:<file or run folder>`, e.g. a commander trained on
+a longer curriculum). Both act in the side's own 21-number action space, so their
+transitions are ordinary TD3 data. `collect_prior` plays the reference in the training
+environment (same stage, same opponent) through a TorchRL `Collector`; the learner keeps
+them in a buffer of their own, samples every update batch half from it and half from
+online data (RLPD's symmetric sampling, Ball et al. 2023) and can add a behaviour-cloning
+term towards the reference's actions to the actor loss (TD3+BC, Fujimoto & Gu 2021).
 """
 
 from __future__ import annotations
@@ -44,19 +46,38 @@ class HeuristicPolicy(TensorDictModuleBase):
         return tensordict
 
 
+def prior_policy(source: str, env: EnvBase, side: str = "commander", seed: int = 0):
+    """The collector policy of a prior `source`: `heuristic` or `policy:<path>`."""
+    if source == "heuristic":
+        return HeuristicPolicy(env, seed)
+    if source.startswith("policy:"):
+        from swarm_marl.train.policy import load_policy
+
+        agent, _ = load_policy(source.partition(":")[2], side)
+        return agent.actor
+    raise ValueError(f"agent.prior.source: {source!r} has no policy to collect from")
+
+
 def collect_prior(
-    env: EnvBase, frames: int, frames_per_batch: int, reward_scale: float, seed: int = 0
+    env: EnvBase,
+    frames: int,
+    frames_per_batch: int,
+    reward_scale: float,
+    seed: int = 0,
+    source: str = "heuristic",
+    side: str = "commander",
 ) -> TensorDictBase:
-    """`frames` heuristic transitions in `env`, flattened, rewards scaled like online data."""
+    """`frames` transitions of the prior `source` in `env`, flattened, rewards scaled like
+    online data."""
     frames = -(-frames // frames_per_batch) * frames_per_batch
     collector = Collector(
         env,
-        HeuristicPolicy(env, seed),
+        prior_policy(source, env, side, seed),
         frames_per_batch=frames_per_batch,
         total_frames=frames,
         auto_register_policy_transforms=False,
     )
-    reward_key = ("next", *side_keys("commander")["reward"])
+    reward_key = ("next", *side_keys(side)["reward"])
     batches = []
     try:
         for batch in collector:
@@ -76,4 +97,4 @@ def behaviour_cloning_loss(actor, sample: TensorDictBase, side: str = "commander
     return (predicted - target).pow(2).mean()
 
 
-__all__ = ["HeuristicPolicy", "behaviour_cloning_loss", "collect_prior"]
+__all__ = ["HeuristicPolicy", "behaviour_cloning_loss", "collect_prior", "prior_policy"]

@@ -56,7 +56,10 @@ def test_role_overrides_reach_only_their_role(tmp_path):
     commander = run._run_config("commander", 0, 1000)
     assert commander["agent"]["prior"]["source"] == "heuristic"
     assert commander["agent"]["prior"]["frames"] == 512
-    with pytest.raises(ConfigError, match=r"adversary best responses: agent\.prior\.source"):
+    with pytest.raises(
+        ConfigError,
+        match=r"adversary best responses: .*agent\.prior\.source='heuristic' is the commander's",
+    ):
         load_selfplay_config(
             "selfplay_smoke", ["training_overrides=[agent.prior.source=heuristic]"]
         )

@@ -1,4 +1,5 @@
-"""Prior data from the heuristic commander: collection, mixed batches, cloning, a run."""
+"""Prior data from the heuristic commander or a saved policy: collection, mixed batches,
+cloning, a run."""
 
 import pytest
 import torch
@@ -6,6 +7,7 @@ import torch
 from swarm_marl.baselines import HeuristicCommander
 from swarm_marl.cli import main
 from swarm_marl.config import ConfigError
+from swarm_marl.snapshots import save_policy
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.loop import Learner
 from swarm_marl.train.metrics import read_metrics
@@ -89,13 +91,67 @@ def test_warm_start_clones_the_heuristic_and_td3_bc_adds_the_cloning_term():
     assert {"loss/qvalue", "loss/actor", "loss/bc"} <= set(losses)
 
 
-def test_prior_is_refused_when_the_adversary_learns():
+def test_heuristic_prior_is_refused_when_the_adversary_learns():
     with pytest.raises(ConfigError, match=r"agent\.prior\.source"):
         load_run_config(
             "s1_only",
             "td3_small",
             ["agent.prior.source=heuristic", "side=adversary", "opponent=scripted:direct"],
         )
+
+
+def _saved_policy(path, side: str, seed: int = 0):
+    """An untrained small actor of `side`, saved as a policy file."""
+    torch.manual_seed(seed)
+    config = _config()
+    scenario = builders.stage_scenario_config(config.curriculum.stages[1])
+    actor = builders.make_actor(config.agent, scenario, side)
+    save_policy(
+        path, actor.module.state_dict(), config.agent.model_dump(), scenario.model_dump(), side
+    )
+    return actor
+
+
+@pytest.mark.parametrize(
+    ("source", "message"),
+    [
+        ("'policy:'", "is not a prior source"),
+        ("scripted:direct", "is not a prior source"),
+        ("policy:/no/such/file.pt", "no policy file"),
+    ],
+)
+def test_bad_prior_sources_are_refused_by_name(source, message):
+    with pytest.raises(ConfigError, match=rf"agent\.prior\.source.*{message}"):
+        _config(f"agent.prior.source={source}")
+
+
+def test_a_policy_prior_must_act_for_the_learning_side(tmp_path):
+    _saved_policy(tmp_path / "attacker.pt", "adversary")
+    with pytest.raises(ConfigError, match="is a adversary policy and the commander learns"):
+        _config(f"agent.prior.source=policy:{tmp_path / 'attacker.pt'}")
+    config = load_run_config(
+        "s1_only",
+        "td3_small",
+        [
+            f"agent.prior.source=policy:{tmp_path / 'attacker.pt'}",
+            "side=adversary",
+            "opponent=pool:pool/commander",
+        ],
+    )
+    assert config.agent.prior.source.startswith("policy:")
+
+
+def test_policy_prior_transitions_carry_the_saved_actor_deterministic_actions(tmp_path):
+    actor = _saved_policy(tmp_path / "commander.pt", "commander", seed=4)
+    config = _config(f"agent.prior.source=policy:{tmp_path / 'commander.pt'}")
+    prior = collect_prior(
+        _stage_env(config), 64, 32, 0.1, source=config.agent.prior.source, side="commander"
+    )
+    with torch.no_grad():
+        expected = actor(prior.exclude(ACTION)).get(ACTION)
+    torch.testing.assert_close(prior.get(ACTION), expected)
+    heuristic = collect_prior(_stage_env(config), 64, 32, 0.1)
+    assert not torch.allclose(prior.get(ACTION), heuristic.get(ACTION))
 
 
 def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path, capsys):
@@ -115,7 +171,7 @@ def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path
     sets = [arg for option in options for arg in ("--set", option)]
     assert main(["train", "quick", "--agent", "td3_small", *sets, "--run-dir", str(folder)]) == 0
     out = " ".join(capsys.readouterr().out.split())
-    assert "prior: 256 heuristic frames" in out and "warm start 8 updates" in out
+    assert "prior: 256 frames of heuristic" in out and "warm start 8 updates" in out
     series = read_metrics(folder / "metrics.csv")
     assert "pretrain/bc" in series and "loss/bc" in series
 
