@@ -380,7 +380,7 @@ def _evaluate_seeds(base, folders: dict[int, Path]) -> dict:
     }
     title = f"last stage {stage.name}: {episodes} episodes, seed {EVAL_SEED}"
     console.print(_figures_table(title, rows))
-    console.print(_aggregate_table(_aggregate_title(aggregate), aggregate))
+    _print_aggregate(aggregate)
     return {
         "stage": stage.name,
         "scenarios": list(stage.scenarios),
@@ -441,42 +441,58 @@ def _eval_entries(args: argparse.Namespace) -> list[_Entry]:
 
 
 def _interval_text(estimate: dict, percent: bool) -> str:
-    value, (low, high) = estimate.get("iqm", estimate.get("value")), estimate["ci"]
+    value = next(estimate[key] for key in ("iqm", "value", "mean") if key in estimate)
+    (low, high) = estimate["ci"]
+    if value is None or math.isnan(value):
+        return "-"
     if percent:
         return f"{100 * value:.0f}% [{100 * low:.0f}-{100 * high:.0f}]"
     return f"{value:.2f} [{low:.2f}, {high:.2f}]"
 
 
 def _aggregate_table(title: str, aggregate: dict) -> Table:
-    """IQM [95% CI] per group and metric, and P(return > baseline) where computed (the
-    JSON output has `lost` too)."""
+    """IQM [95% CI] per group and metric (steps to clear: the mean of cleared episodes;
+    the JSON output has `lost` too)."""
     table = Table(title=escape(title))
-    columns = ("elimination_rate", "leak_rate", "clear_rate", "return")
-    groups = aggregate["groups"]
-    improvement = next(
-        (
-            g["probability_of_improvement"]
-            for g in groups.values()
-            if "probability_of_improvement" in g
-        ),
-        None,
-    )
+    columns = ("elimination_rate", "leak_rate", "clear_rate", "steps_to_clear", "return")
     table.add_column("commander")
     table.add_column("runs", justify="right")
     for column in columns:
         table.add_column(column.replace("_", " "), justify="right", no_wrap=True)
-    if improvement is not None:
-        header = f"P({improvement['metric']} > {escape(improvement['over'])})"
-        table.add_column(header, justify="right", no_wrap=True)
-    for name, group in groups.items():
+    for name, group in aggregate["groups"].items():
         cells = [
             _interval_text(group["metrics"][column], column.endswith("rate")) for column in columns
         ]
-        if improvement is not None:
-            estimate = group.get("probability_of_improvement")
-            cells.append("-" if estimate is None else _interval_text(estimate, False))
         table.add_row(escape(name), str(group["runs"]), *cells)
     return table
+
+
+def _comparison_table(aggregate: dict) -> Table | None:
+    """Each group against the baseline: the return IQM's difference and P(return >
+    baseline), with intervals; None without a baseline."""
+    groups = {name: g for name, g in aggregate["groups"].items() if "difference" in g}
+    if not groups:
+        return None
+    first = next(iter(groups.values()))["difference"]
+    metric, over = first["metric"], escape(first["over"])
+    table = Table(title=f"against {over} ({aggregate['method']['confidence']:.0%} intervals)")
+    table.add_column("commander")
+    table.add_column(f"{metric} - {over}", justify="right", no_wrap=True)
+    table.add_column(f"P({metric} > {over})", justify="right", no_wrap=True)
+    for name, group in groups.items():
+        table.add_row(
+            escape(name),
+            _interval_text(group["difference"], False),
+            _interval_text(group["probability_of_improvement"], False),
+        )
+    return table
+
+
+def _print_aggregate(aggregate: dict) -> None:
+    console.print(_aggregate_table(_aggregate_title(aggregate), aggregate))
+    comparison = _comparison_table(aggregate)
+    if comparison is not None:
+        console.print(comparison)
 
 
 def _aggregate_title(aggregate: dict) -> str:
@@ -519,7 +535,7 @@ def _eval(args: argparse.Namespace) -> int:
         _figures_table(f"{args.scenario}: {args.episodes} episodes, seed {args.seed}", rows)
     )
     if several:
-        console.print(_aggregate_table(_aggregate_title(aggregate), aggregate))
+        _print_aggregate(aggregate)
     return 0
 
 

@@ -13,6 +13,9 @@ no episode level (E = 1). A run's score on a task is the mean over its episodes.
 * `probability_of_improvement(x, y)`: P(X > Y) of rliable: per task, the fraction of
   pairs (run i of x, run j of y) with `x_i > y_j`, a tie counting one half (the
   Mann-Whitney U statistic over `R_x R_y`), averaged over tasks.
+* `iqm_difference(x, y)`: aggregate IQM of x minus that of y (e.g. TD3 − heuristic).
+* `pooled_ratio(num, den)`: pooled sum of num over pooled sum of den (with paired
+  resampling: mean steps to clear over the cleared episodes of all runs and tasks).
 * `stratified_bootstrap_ci(*samples, statistic=...)`: percentile bootstrap interval.
   Each replicate resamples every sample independently and every task independently
   (stratified: runs are drawn only among the runs of that task): R run indices with
@@ -29,6 +32,7 @@ rliable's defaults are kept: 2,000 replicates, 95 %, percentile intervals.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -111,15 +115,16 @@ def run_scores(scores: ArrayLike) -> np.ndarray:
 
 def _resampled_run_scores(
     scores: np.ndarray, reps: int, rng: np.random.Generator, resample_episodes: bool
-) -> np.ndarray:
-    """`(reps, R, T)` run scores of stratified (and two-stage) bootstrap replicates."""
-    num_runs, num_tasks, num_episodes = scores.shape
+) -> list[np.ndarray]:
+    """`(reps, R, T)` run scores of stratified (and two-stage) bootstrap replicates of
+    `(K, R, T, E)` scores: the K arrays share every draw (paired samples)."""
+    _, num_runs, num_tasks, num_episodes = scores.shape
     task = np.arange(num_tasks)
     runs = rng.integers(0, num_runs, size=(reps, num_runs, num_tasks))
     if not resample_episodes or num_episodes == 1:
-        return scores.mean(axis=-1)[runs, task]
+        return list(scores.mean(axis=-1)[:, runs, task])
     episodes = rng.integers(0, num_episodes, size=(reps, num_runs, num_tasks, num_episodes))
-    return scores[runs[..., None], task[:, None], episodes].mean(axis=-1)
+    return list(scores[:, runs[..., None], task[:, None], episodes].mean(axis=-1))
 
 
 def stratified_bootstrap_ci(
@@ -129,11 +134,15 @@ def stratified_bootstrap_ci(
     confidence: float = DEFAULT_CONFIDENCE,
     seed: int = DEFAULT_SEED,
     resample_episodes: bool = True,
+    paired: bool = False,
 ) -> tuple[float, float]:
     """Percentile bootstrap interval of `statistic(*run_scores)` (see the module docstring).
 
     Each sample is `(R_k, T, E_k)` episode scores or `(R_k, T)` run scores; all share T.
     `statistic` takes one `(reps, R_k, T)` batch per sample and returns `(reps,)`.
+    `paired`: the samples have one shape and are resampled with the same draws (e.g. the
+    numerator and denominator of a ratio); otherwise each is drawn independently.
+    Replicates where the statistic is NaN are left out of the quantiles.
     """
     if not samples:
         raise ValueError("stratified_bootstrap_ci: give at least one sample")
@@ -146,18 +155,43 @@ def stratified_bootstrap_ci(
         raise ValueError(
             f"samples must have the same tasks, got shapes {[a.shape for a in arrays]}"
         )
+    if paired and len({array.shape for array in arrays}) != 1:
+        raise ValueError(f"paired samples must have one shape, got {[a.shape for a in arrays]}")
+    groups = [np.stack(arrays)] if paired else [array[None] for array in arrays]
     rng = np.random.default_rng(seed)
-    draws = max(array.size for array in arrays)
+    draws = max(group.size for group in groups)
     chunk = max(1, DRAWS_PER_CHUNK // draws) if resample_episodes else reps
     replicates = []
     for start in range(0, reps, chunk):
         size = min(chunk, reps - start)
-        batches = [_resampled_run_scores(a, size, rng, resample_episodes) for a in arrays]
+        batches = [
+            batch
+            for g in groups
+            for batch in _resampled_run_scores(g, size, rng, resample_episodes)
+        ]
         replicates.append(np.asarray(statistic(*batches), dtype=np.float64).reshape(size))
     values = np.concatenate(replicates)
+    values = values[~np.isnan(values)]
+    if values.size == 0:
+        return math.nan, math.nan
     tail = (1.0 - confidence) / 2.0
     low, high = np.quantile(values, [tail, 1.0 - tail])
     return float(low), float(high)
+
+
+def pooled_ratio(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
+    """Sum of `(..., R, T)` numerator run scores over sum of denominator ones -> `(...)`
+    (NaN where the denominator sums to 0): e.g. the mean steps of cleared episodes from
+    `steps·cleared` and `cleared`, pooled over runs and tasks."""
+    top = np.asarray(numerator, dtype=np.float64).sum(axis=(-2, -1))
+    bottom = np.asarray(denominator, dtype=np.float64).sum(axis=(-2, -1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(bottom > 0, top / np.where(bottom > 0, bottom, 1.0), np.nan)
+
+
+def iqm_difference(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Aggregate IQM of `x` run scores minus that of `y` (each `(..., R_k, T)`)."""
+    return aggregate_iqm(x) - aggregate_iqm(y)
 
 
 __all__ = [
@@ -167,6 +201,8 @@ __all__ = [
     "aggregate_iqm",
     "aggregate_mean",
     "iqm",
+    "iqm_difference",
+    "pooled_ratio",
     "probability_of_improvement",
     "run_scores",
     "stratified_bootstrap_ci",

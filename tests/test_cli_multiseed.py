@@ -140,7 +140,20 @@ def test_the_job_ends_with_all_seeds_next_to_the_baselines(job):
         improvement = groups[name]["probability_of_improvement"]
         assert improvement["over"] == "heuristic" and improvement["metric"] == "return"
         assert 0.0 <= improvement["ci"][0] <= improvement["value"] <= improvement["ci"][1] <= 1.0
+        difference = groups[name]["difference"]
+        expected = groups[name]["metrics"]["return"]["iqm"]
+        expected -= groups["heuristic"]["metrics"]["return"]["iqm"]
+        assert difference["value"] == pytest.approx(expected)
+        assert difference["ci"][0] <= difference["value"] <= difference["ci"][1]
     assert "probability_of_improvement" not in groups["heuristic"]
+    assert "difference" not in groups["heuristic"]
+    for group in groups.values():
+        steps = group["metrics"]["steps_to_clear"]
+        assert steps["cleared_episodes"] >= 0
+        if steps["cleared_episodes"]:
+            assert steps["ci"][0] <= steps["mean"] <= steps["ci"][1]
+        else:
+            assert steps["mean"] is None
     assert (job["dir"] / "reward_curves.png").read_bytes()[:4] == b"\x89PNG"
     # two runs: the IQM is their mean
     returns = [payload["results"][f"paper_easy: seed{k}"]["return"] for k in (0, 1)]

@@ -10,6 +10,8 @@ from swarm_marl.intervals import (
     aggregate_iqm,
     aggregate_mean,
     iqm,
+    iqm_difference,
+    pooled_ratio,
     probability_of_improvement,
     run_scores,
     stratified_bootstrap_ci,
@@ -190,3 +192,46 @@ def test_probability_of_improvement_interval():
     same = rng.normal(0.0, 1.0, size=(6, 1, 8))
     low, high = stratified_bootstrap_ci(same, same, statistic=probability_of_improvement)
     assert 0.0 <= low < 0.5 < high <= 1.0
+
+
+def test_pooled_ratio_is_the_mean_over_cleared_episodes():
+    cleared = np.array([[[1.0, 0.0, 1.0]], [[0.0, 0.0, 1.0]]])  # (R=2, T=1, E=3)
+    steps = cleared * np.array([[[10.0, 99.0, 20.0]], [[99.0, 99.0, 30.0]]])
+    assert pooled_ratio(steps.mean(-1), cleared.mean(-1)) == pytest.approx(20.0)
+    assert np.isnan(pooled_ratio(np.zeros((2, 1)), np.zeros((2, 1))))
+
+
+def test_paired_resampling_shares_the_draws():
+    # numerator = 3 x denominator episode by episode: paired draws keep the ratio at 3
+    # exactly; independent draws move it.
+    rng = np.random.default_rng(3)
+    cleared = (rng.random((4, 2, 16)) < 0.5).astype(float)
+    steps = 3.0 * cleared
+    paired = stratified_bootstrap_ci(steps, cleared, statistic=pooled_ratio, paired=True)
+    assert paired == pytest.approx((3.0, 3.0))
+    apart = stratified_bootstrap_ci(steps, cleared, statistic=pooled_ratio)
+    assert apart[0] < 3.0 < apart[1]
+    with pytest.raises(ValueError, match="paired samples must have one shape"):
+        stratified_bootstrap_ci(steps, cleared[:2], statistic=pooled_ratio, paired=True)
+
+
+def test_replicates_with_no_value_are_left_out_and_all_nan_gives_nan():
+    never = np.zeros((3, 1, 4))
+    low, high = stratified_bootstrap_ci(never, never, statistic=pooled_ratio, paired=True)
+    assert np.isnan(low) and np.isnan(high)
+    rare = np.zeros((1, 1, 8))
+    rare[0, 0, 0] = 1.0  # most resamples miss the one cleared episode
+    assert stratified_bootstrap_ci(
+        5.0 * rare, rare, statistic=pooled_ratio, paired=True
+    ) == pytest.approx((5.0, 5.0))
+
+
+def test_iqm_difference_interval_separates_shifted_groups():
+    rng = np.random.default_rng(4)
+    better = rng.normal(3.0, 0.5, size=(5, 2, 8))
+    worse = rng.normal(0.0, 0.5, size=(3, 2, 8))
+    assert iqm_difference(run_scores(better), run_scores(worse)) == pytest.approx(
+        aggregate_iqm(run_scores(better)) - aggregate_iqm(run_scores(worse))
+    )
+    low, high = stratified_bootstrap_ci(better, worse, statistic=iqm_difference)
+    assert 2.0 < low < 3.0 < high < 4.0

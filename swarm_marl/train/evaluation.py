@@ -29,8 +29,10 @@ from swarm_marl.train.policy import PolicyAgent
 
 EVAL_SEED = 12_345  # every evaluation plays the same episodes, so curves are comparable
 AGGREGATE_METRICS = ("elimination_rate", "leak_rate", "clear_rate", "return", "lost")
-"""Per-episode figures aggregated over runs (steps to clear is left out: it exists only
-for cleared episodes)."""
+"""Per-episode figures aggregated over runs by IQM (steps to clear exists only for cleared
+episodes: it is pooled over them instead, `STEPS_TO_CLEAR`)."""
+STEPS_TO_CLEAR = "steps_to_clear"
+CLEARED_STEPS = "cleared_steps"  # steps of a cleared episode, 0 for the others
 IMPROVEMENT_METRIC = "return"  # the probability of improvement compares returns
 RESAMPLED = (
     "runs with replacement within each scenario (stratified), then episodes with "
@@ -141,7 +143,8 @@ def episode_scores(figures: EpisodeFigures, side: str = "commander") -> dict[str
         "return": returns,
         "lost": figures.lost,
     }
-    return {key: values[key].double().cpu().numpy() for key in AGGREGATE_METRICS}
+    values[CLEARED_STEPS] = figures.steps * figures.cleared
+    return {key: values[key].double().cpu().numpy() for key in (*AGGREGATE_METRICS, CLEARED_STEPS)}
 
 
 Runs = Mapping[str, Mapping[str, EpisodeFigures]]
@@ -166,9 +169,29 @@ def _score_arrays(name: str, runs: Runs, side: str) -> tuple[dict[str, np.ndarra
     if len(episodes) != 1:
         raise ValueError(f"group {name!r}: runs played different episode counts {episodes}")
     arrays = {
-        key: np.array([[cell[key] for cell in row] for row in per_run]) for key in AGGREGATE_METRICS
+        key: np.array([[cell[key] for cell in row] for row in per_run])
+        for key in (*AGGREGATE_METRICS, CLEARED_STEPS)
     }
     return arrays, scenarios, episodes.pop()
+
+
+def _steps_to_clear(arrays: dict[str, np.ndarray], options: dict) -> dict[str, Any]:
+    """Mean steps of the cleared episodes pooled over runs and scenarios, with a paired
+    bootstrap interval (NaN where nothing was cleared)."""
+    steps, cleared = arrays[CLEARED_STEPS], arrays["clear_rate"]
+    point = float(intervals.pooled_ratio(steps.mean(-1), cleared.mean(-1)))
+    low, high = intervals.stratified_bootstrap_ci(
+        steps, cleared, statistic=intervals.pooled_ratio, paired=True, **options
+    )
+
+    def finite(value: float) -> float | None:  # JSON has no NaN
+        return None if math.isnan(value) else value
+
+    return {
+        "mean": finite(point),
+        "ci": [finite(low), finite(high)],
+        "cleared_episodes": int(cleared.sum()),
+    }
 
 
 def aggregate_groups(
@@ -180,7 +203,8 @@ def aggregate_groups(
     confidence: float = intervals.DEFAULT_CONFIDENCE,
     seed: int = intervals.DEFAULT_SEED,
 ) -> dict[str, Any]:
-    """IQM and stratified bootstrap interval per group and metric, plus P(X > baseline).
+    """IQM and stratified bootstrap interval per group and metric, plus P(X > baseline)
+    and the IQM difference from the baseline.
 
     `groups`: group name -> run label -> scenario -> figures; every run of every group
     played the same scenarios and the same number of episodes (the same seeds). A run's
@@ -188,7 +212,9 @@ def aggregate_groups(
     Intervals resample runs within each scenario, then episodes within each drawn run
     (`swarm_marl.intervals`). With `baseline` among the groups, every other group gets
     the probability that one of its runs beats one of the baseline's on `return`
-    (averaged over scenarios, ties half) with an independent bootstrap interval of both.
+    (averaged over scenarios, ties half) and the difference of return IQMs (group minus
+    baseline), each with an independent bootstrap interval of both. Steps to clear is the
+    mean over all cleared episodes (paired resampling of steps and clears), not an IQM.
     Returns plain JSON-ready data.
     """
     scored = {name: _score_arrays(name, runs, side) for name, runs in groups.items()}
@@ -201,10 +227,12 @@ def aggregate_groups(
     result: dict[str, Any] = {}
     for name, (arrays, _, _) in scored.items():
         metrics = {}
-        for key, scores in arrays.items():
+        for key in AGGREGATE_METRICS:
+            scores = arrays[key]
             point = float(intervals.aggregate_iqm(intervals.run_scores(scores)[None])[0])
             low, high = intervals.stratified_bootstrap_ci(scores, **options)
             metrics[key] = {"iqm": point, "ci": [low, high]}
+        metrics[STEPS_TO_CLEAR] = _steps_to_clear(arrays, options)
         entry: dict[str, Any] = {
             "runs": len(groups[name]),
             "members": list(groups[name]),
@@ -223,6 +251,18 @@ def aggregate_groups(
                 "over": baseline,
                 "metric": IMPROVEMENT_METRIC,
                 "value": point,
+                "ci": [low, high],
+            }
+            difference = intervals.iqm_difference(
+                intervals.run_scores(ours), intervals.run_scores(theirs)
+            )
+            low, high = intervals.stratified_bootstrap_ci(
+                ours, theirs, statistic=intervals.iqm_difference, **options
+            )
+            entry["difference"] = {
+                "over": baseline,
+                "metric": IMPROVEMENT_METRIC,
+                "value": float(difference),
                 "ci": [low, high],
             }
         result[name] = entry
