@@ -16,7 +16,8 @@ In a zero-sum game a commander's exploitability is the game value minus its wors
 return, so the commander that the same attacker budget holds higher is the less
 exploitable one *for that budget*. The report gives each commander's return against its
 best responses (mean over seeds, with a hierarchical bootstrap 95% interval: seeds, then
-episodes) and the difference between the first two commanders with its interval.
+episodes) and the difference between each later commander and the first, with its
+interval.
 """
 
 from __future__ import annotations
@@ -137,14 +138,15 @@ def main() -> None:
     }
     report["heuristic"] = heuristic
     labels = list(commanders)
-    if len(labels) >= 2:
+    report["differences"] = {}
+    for later in labels[1:]:  # each later commander against the first
         rng = np.random.default_rng(1)
-        a = hierarchical_bootstrap(held[labels[1]], 10_000, rng)
+        a = hierarchical_bootstrap(held[later], 10_000, rng)
         b = hierarchical_bootstrap(held[labels[0]], 10_000, rng)
         diff = a - b
-        report["difference"] = {
-            "of": f"{labels[1]} - {labels[0]} (return against own best responses)",
-            "mean": float(np.mean([s.mean() for s in held[labels[1]]]))
+        report["differences"][f"{later} - {labels[0]}"] = {
+            "of": "return against own best responses",
+            "mean": float(np.mean([s.mean() for s in held[later]]))
             - float(np.mean([s.mean() for s in held[labels[0]]])),
             "ci95": [float(np.quantile(diff, 0.025)), float(np.quantile(diff, 0.975))],
         }
