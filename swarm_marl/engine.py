@@ -46,7 +46,7 @@ from swarm_marl.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.stats import GaussianMixtureFit
 
 if TYPE_CHECKING:
-    from swarm_marl.kernels.backend import HostViews
+    from swarm_marl.kernels.backend import FusedStep, HostViews
 
 COUNTER_KEYS = (
     "eliminated",  # adversary units eliminated by controlled units
@@ -205,6 +205,12 @@ class SwarmEngagement:
             for side, spec in specs.items()
         }
         """The driver of each side the caller does not act for (None: external)."""
+        self._fused: FusedStep | None = None
+        """The one-kernel `step` where the sides allow it (numba backend)."""
+        if self.backend == "numba":
+            from swarm_marl.kernels.backend import FusedStep
+
+            self._fused = FusedStep.for_engine(self)
 
         self.step_count = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
         self.episode_totals = {
@@ -501,11 +507,12 @@ class SwarmEngagement:
         )
         return self.last_observations
 
-    def _time_left(self) -> torch.Tensor | np.ndarray:
-        """(B,) float32 fraction of the episode's decision steps left."""
+    def _time_left(self, ahead: int = 0) -> torch.Tensor | np.ndarray:
+        """(B,) float32 fraction of the episode's decision steps left (`ahead` steps on:
+        numba backend only)."""
         cycles = self.config.max_cycles
         if self._views is not None:  # the same float32 operations in numpy
-            steps = self._views("step_count", self.step_count).astype(np.float32)
+            steps = (self._views("step_count", self.step_count) + ahead).astype(np.float32)
             one = np.float32(1.0)
             return one - np.clip(steps / np.float32(cycles), np.float32(0.0), one)
         return 1.0 - (self.step_count.float() / cycles).clamp(0.0, 1.0)
@@ -553,6 +560,8 @@ class SwarmEngagement:
             if given[side] is None:
                 raise ValueError(f"{side} is external: pass {side}_action to step")
             checked[side] = self._check_action(side, given[side])
+        if self._fused is not None and not self.timer.enabled:  # the timer needs phases
+            return self._step_fused(checked["commander"])
         decoded: dict[str, DecodedAction] = {}
         controls: dict[str, torch.Tensor] = {}
         for side, action in checked.items():
@@ -575,6 +584,16 @@ class SwarmEngagement:
             outcome.observations = self.observe()
         outcome.decoded = decoded
         self.last_decoded = decoded
+        return outcome
+
+    def _step_fused(self, commander_action: torch.Tensor) -> StepOutcome:
+        """`step` in one kernel call (`kernels.step`): the same outcome, draws and state."""
+        decoded, events, observations = self._fused.step(
+            self, commander_action, self._time_left(ahead=1)
+        )
+        outcome = self._score(events)
+        self.last_observations = outcome.observations = observations
+        outcome.decoded = self.last_decoded = {"commander": decoded}
         return outcome
 
     def _outside_map(self, state: torch.Tensor) -> torch.Tensor:

@@ -27,9 +27,12 @@ from swarm_marl.kernels.engagement import (
     COUNT_COLUMNS,
     RANDOM_STREAMS,
     engagement_params,
+    parallel_chunks,
     simulate,
 )
 from swarm_marl.kernels.observe import COLD, COLD_DRAWS, KEEP, WARM, observation_params, observe
+from swarm_marl.kernels.step import step as fused_step
+from swarm_marl.kernels.strategies import steering_params, strategy_kernel
 from swarm_marl.observation import SwarmObserver, SwarmSummary
 from swarm_marl.stats import GaussianMixtureFit
 
@@ -38,6 +41,7 @@ if TYPE_CHECKING:
 
 PARALLEL_FROM = 8
 """Batch size from which kernels run environments in parallel threads."""
+SIDES = ("commander", "adversary")
 
 
 def host(tensor: torch.Tensor) -> np.ndarray:
@@ -81,28 +85,38 @@ class Simulator:
         adversary_controls: torch.Tensor,
     ) -> dict[str, np.ndarray]:
         """Advance `engine`'s sides (new state tensors) and return the step's (B,) events."""
-        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
-        state_in = tuple(host(t) for t in (commander.state, adversary.state))
-        alive_in = tuple(host(t) for t in (commander.alive, adversary.alive))
-        # New arrays, as the torch path makes new tensors: callers may hold the old ones.
-        out = tuple(np.empty_like(a) for a in (*state_in, *alive_in))
-        counts = np.empty((engine.num_envs, len(COUNT_COLUMNS)), dtype=np.int64)
+        states, alive, out, counts = self.buffers(engine)
         rng = engine.engagement_rng
-        counters = self.views("counters", rng.counters)
         simulate(
-            *state_in,
-            *alive_in,
+            *states,
+            *alive,
             host(commander_controls),
             host(adversary_controls),
             self.dynamics,
             self.engagement,
             self.views("keys", rng.keys),
-            counters,
+            self.views("counters", rng.counters),
             counts,
             parallel=engine.num_envs >= PARALLEL_FROM,
             out=out,
         )
-        counters += RANDOM_STREAMS
+        return self.finish(engine, out, counts)
+
+    def buffers(self, engine: SwarmEngagement) -> tuple:
+        """(states, alive masks) of both sides as numpy views, new output arrays for them
+        (callers may hold the old tensors, as the torch path makes new ones) and the
+        (B, 7) event counts."""
+        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
+        states = (host(commander.state), host(adversary.state))
+        alive = (host(commander.alive), host(adversary.alive))
+        out = tuple(np.empty_like(a) for a in (*states, *alive))
+        counts = np.empty((engine.num_envs, len(COUNT_COLUMNS)), dtype=np.int64)
+        return states, alive, out, counts
+
+    def finish(self, engine: SwarmEngagement, out: tuple, counts: np.ndarray) -> dict:
+        """Advance the engagement stream, install the new side tensors, name the counts."""
+        self.views("counters", engine.engagement_rng.counters)[:] += RANDOM_STREAMS
+        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
         commander.state, adversary.state, commander.alive, adversary.alive = (
             torch.from_numpy(a) for a in out
         )
@@ -124,6 +138,21 @@ class NumbaObserver(SwarmObserver):
 
     def observe(self, commander, adversary, time_left, only=None) -> dict[str, torch.Tensor]:
         """(B, D) float32 observations of both sides (see `SwarmObserver.observe`)."""
+        inputs, outputs = self.buffers(commander, adversary, time_left, only)
+        observe(
+            host(commander[0]),
+            host(commander[1]),
+            host(adversary[0]),
+            host(adversary[1]),
+            *inputs,
+            *outputs,
+            parallel=self.num_envs >= PARALLEL_FROM,
+        )
+        return self.finish(inputs, outputs)
+
+    def buffers(self, commander, adversary, time_left, only=None) -> tuple[tuple, tuple]:
+        """The kernel's arguments after the sides' states: (inputs, outputs) in
+        `_observe_env`'s order, from the warm-start state and `only` (KEEP rows)."""
         num_envs, k = self.num_envs, self.config.observation.n_components
         previous = self._previous
         have_previous = previous["commander"] is not None
@@ -136,62 +165,55 @@ class NumbaObserver(SwarmObserver):
             modes = np.where(warm, WARM, COLD)
         else:
             modes = np.full(num_envs, COLD, dtype=np.int64)
-        sides = {"commander": commander, "adversary": adversary}
-        fits, prev_resp = {}, {}
-        for side, (state, _) in sides.items():
+        fits, prev_resp = [], []
+        for side, (state, _) in (("commander", commander), ("adversary", adversary)):
             n = state.shape[1]
             fit = previous[side]
-            prev_resp[side] = (
+            prev_resp.append(
                 np.zeros((num_envs, n, k), np.float32)
                 if fit is None
                 else host(fit.responsibilities)
             )
-            fits[side] = _empty_fit(num_envs, n, k, fit if keep else None)
+            fits.append(_empty_fit(num_envs, n, k, fit if keep else None))
         ll = np.empty((num_envs, 2), np.float32)
         converged = np.empty((num_envs, 2), np.bool_)
         if keep:
-            for s, side in enumerate(sides):
+            for s, side in enumerate(SIDES):
                 ll[:, s] = host(previous[side].mean_log_likelihood)
                 converged[:, s] = host(previous[side].converged)
-        fractions = np.empty((num_envs, 2), np.float32)
         size = self.low.shape[0]
-        obs = {side: np.empty((num_envs, size), np.float32) for side in sides}
         rng = self.rng
-        counters = self.views("counters", rng.counters)
-        observe(
-            host(commander[0]),
-            host(commander[1]),
-            host(adversary[0]),
-            host(adversary[1]),
+        if isinstance(time_left, torch.Tensor):
+            time_left = host(time_left.to(torch.float32))
+        inputs = (
             modes,
-            prev_resp["commander"],
-            prev_resp["adversary"],
+            *prev_resp,
             self.views("keys", rng.keys),
-            counters,
-            host(time_left.to(torch.float32)) if isinstance(time_left, torch.Tensor) else time_left,
+            self.views("counters", rng.counters),
+            time_left,
             self.params,
             *self.bounds,
-            fits["commander"],
-            fits["adversary"],
-            obs["commander"],
-            obs["adversary"],
-            ll,
-            converged,
-            fractions,
-            parallel=num_envs >= PARALLEL_FROM,
         )
+        observations = tuple(np.empty((num_envs, size), np.float32) for _ in SIDES)
+        fractions = np.empty((num_envs, 2), np.float32)
+        return inputs, (*fits, *observations, ll, converged, fractions)
+
+    def finish(self, inputs: tuple, outputs: tuple) -> dict[str, torch.Tensor]:
+        """Advance cold environments' streams, store the fits, wrap the vectors."""
+        modes, counters = inputs[0], inputs[4]
+        *fits, obs_c, obs_a, ll, converged, fractions = outputs
         counters += np.where(modes == COLD, COLD_DRAWS, 0)
-        warm[:] = True
-        for s, side in enumerate(sides):
-            weights, means, cov, resp, motion = (torch.from_numpy(a) for a in fits[side])
+        self.views("warm", self._warm)[:] = True
+        for s, side in enumerate(SIDES):
+            weights, means, cov, resp, motion = (torch.from_numpy(a) for a in fits[s])
             fit = GaussianMixtureFit(
                 weights, means, cov, torch.from_numpy(ll[:, s]), 0,
                 torch.from_numpy(converged[:, s]), resp,
             )  # fmt: skip
-            previous[side] = fit
+            self._previous[side] = fit
             fraction = torch.from_numpy(fractions[:, s])
             self.latest[side] = SwarmSummary(fit=fit, alive_fraction=fraction, motion=motion)
-        return {side: torch.from_numpy(vector) for side, vector in obs.items()}
+        return {"commander": torch.from_numpy(obs_c), "adversary": torch.from_numpy(obs_a)}
 
 
 def _empty_fit(num_envs: int, n: int, k: int, keep: GaussianMixtureFit | None) -> tuple:
@@ -230,7 +252,21 @@ class NumbaGroupController(GroupController):
 
     def decode(self, action, state, alive, rng, side=None) -> DecodedAction:
         """(B, 1+4G) clipped action, (B, N, 5) state, (B, N) alive → per-unit controls."""
-        num_envs, n = alive.shape
+        inputs, outputs = self.buffers(alive.shape, rng, side)
+        decode(
+            host(action),
+            host(state),
+            host(alive),
+            *inputs,
+            *outputs,
+            parallel=alive.shape[0] >= PARALLEL_FROM,
+        )
+        return self.finish(inputs, outputs)
+
+    def buffers(self, shape: tuple[int, int], rng, side: str | None) -> tuple[tuple, tuple]:
+        """The kernel's arguments after (action, state, alive) for (B, N) units of `side`:
+        (group memory, stream and settings; new output arrays), in `_decode_env`'s order."""
+        num_envs, n = shape
         groups = self.max_groups
         memory = self._memory.get(side) if side is not None else None
         if memory is None:
@@ -246,31 +282,23 @@ class NumbaGroupController(GroupController):
         if keys is None:
             keys = self._view_keys[side] = tuple(f"{side}.{name}" for name in _DECODE_VIEWS)
         memory_views = [views(key, m) for key, m in zip(keys, memory, strict=False)]
-        counters = views(keys[4], rng.counters)
-        controls = np.empty((num_envs, n, 2), np.float32)
-        slots = np.empty((num_envs, n), np.int64)
-        means = np.empty((num_envs, groups, 2), np.float32)
-        stds = np.empty((num_envs, groups, 2), np.float32)
-        cold = np.empty(num_envs, np.bool_)
-        formed = np.empty(num_envs, np.int64)
-        requested = np.empty(num_envs, np.int64)
-        decode(
-            host(action),
-            host(state),
-            host(alive),
-            *memory_views,
-            views(keys[3], rng.keys),
-            counters,
-            self.params,
-            controls,
-            slots,
-            means,
-            stds,
-            cold,
-            formed,
-            requested,
-            parallel=num_envs >= PARALLEL_FROM,
+        inputs = (*memory_views, views(keys[3], rng.keys), views(keys[4], rng.counters))
+        outputs = (
+            np.empty((num_envs, n, 2), np.float32),  # controls
+            np.empty((num_envs, n), np.int64),  # slots
+            np.empty((num_envs, groups, 2), np.float32),  # means
+            np.empty((num_envs, groups, 2), np.float32),  # stds
+            np.empty(num_envs, np.bool_),  # cold k-means start
+            np.empty(num_envs, np.int64),  # groups formed
+            np.empty(num_envs, np.int64),  # groups requested
         )
+        return (*inputs, self.params), outputs
+
+    @staticmethod
+    def finish(inputs: tuple, outputs: tuple) -> DecodedAction:
+        """Advance the side's stream (one draw, two after a cold k-means), wrap the arrays."""
+        controls, slots, means, stds, cold, formed, requested = outputs
+        counters = inputs[4]
         counters += 1 + cold
         return DecodedAction(
             controls=torch.from_numpy(controls),
@@ -280,3 +308,60 @@ class NumbaGroupController(GroupController):
             means=torch.from_numpy(means),
             stds=torch.from_numpy(stds),
         )
+
+
+class FusedStep:
+    """`SwarmEngagement.step` for an external commander against a built-in attacker with
+    a kernel: decoding, steering, simulation and observation in one kernel call
+    (`kernels.step`), with the wrappers' own buffers and bookkeeping above (so the
+    result is theirs: same draws, same objects)."""
+
+    def __init__(self, engine: SwarmEngagement, kind: int, settings: np.ndarray) -> None:
+        self.kind, self.settings = kind, settings
+        self.asset = engine.asset.double().numpy()
+        self.limits = steering_params(engine.config.dynamics)
+
+    @staticmethod
+    def for_engine(engine: SwarmEngagement) -> FusedStep | None:
+        """The fused step of `engine`, or None where its sides are driven otherwise."""
+        from swarm_marl.drivers import ScriptedDriver
+
+        driver = engine.drivers["adversary"]
+        if engine.drivers["commander"] is not None or not isinstance(driver, ScriptedDriver):
+            return None
+        kernel = strategy_kernel(driver.strategy)
+        return None if kernel is None else FusedStep(engine, *kernel)
+
+    def step(
+        self, engine: SwarmEngagement, action: torch.Tensor, time_left: np.ndarray
+    ) -> tuple[DecodedAction, dict[str, np.ndarray], dict[str, torch.Tensor]]:
+        """Commander's checked (B, 1+4G) action → (its decoded action, the step's events,
+        both sides' observations); the sides' tensors and streams move on as in `step`.
+        `time_left`: (B,) float32 after the step."""
+        controller, observer = engine.group_controller, engine.observer
+        simulator = engine._simulator
+        states, alive, out, counts = simulator.buffers(engine)
+        decode_rng = engine.sides["commander"].rng
+        decode_in, decode_out = controller.buffers(alive[0].shape, decode_rng, "commander")
+        new = ((out[0], out[2]), (out[1], out[3]))  # the observed sides: states after the step
+        observe_in, observe_out = observer.buffers(*new, time_left)
+        a_controls = np.empty((*alive[1].shape, 2), np.float32)
+        rng = engine.engagement_rng
+        num_envs = engine.num_envs
+        fused_step(
+            (host(action), states[0], alive[0], *decode_in, *decode_out),
+            (self.kind, states[1], alive[1], self.asset, self.settings, self.limits, a_controls),
+            (
+                simulator.dynamics,
+                simulator.engagement,
+                simulator.views("keys", rng.keys),
+                simulator.views("counters", rng.counters),
+                counts,
+                *out,
+            ),
+            (*observe_in, *observe_out[0], *observe_out[1], *observe_out[2:]),
+            parallel_chunks(num_envs) if num_envs >= PARALLEL_FROM else 1,
+        )
+        decoded = controller.finish(decode_in, decode_out)
+        events = simulator.finish(engine, out, counts)
+        return decoded, events, observer.finish(observe_in, observe_out)

@@ -16,6 +16,8 @@ from swarm_marl.kernels.dynamics import wrap_angle
 
 # Packed steering settings: the order of `steering_params`.
 HORIZON, V_MIN, V_MAX, OMEGA_MAX, U_V_MAX, U_OMEGA_MAX = range(6)
+DIRECT, SPREAD = 0, 1
+"""Kinds of the built-in strategies with a kernel (`strategy_kernel`)."""
 
 
 def steering_params(limits) -> np.ndarray:
@@ -31,6 +33,20 @@ def steering_params(limits) -> np.ndarray:
         ],
         dtype=np.float64,
     )
+
+
+def strategy_kernel(strategy) -> tuple[int, np.ndarray] | None:
+    """(kind, float64 (4,) `[speed, turn gain, front width, converge distance]`) of a
+    built-in `direct` or `spread` strategy object, None for any other (subclasses too:
+    they may steer otherwise)."""
+    from swarm_marl.adversaries.strategies import Direct, Spread
+
+    p = strategy.params
+    if type(strategy) is Direct:
+        return DIRECT, np.array([p.speed, p.turn_gain, 0.0, 0.0])
+    if type(strategy) is Spread:
+        return SPREAD, np.array([p.speed, p.turn_gain, p.front_width, p.converge_distance])
+    return None
 
 
 @njit(cache=True, inline="always")

@@ -1,0 +1,101 @@
+"""A whole decision step of one environment in one kernel call (`SwarmEngagement.step`).
+
+For the common case of an external commander against a built-in scripted attacker
+with a kernel (`direct`, `spread`): decode the commander's action (`decode`), steer
+the attackers (`strategies`), simulate (`engagement`) and observe both sides
+(`observe`), one environment after the other. It is the composition of those
+modules' per-environment functions on the same arguments, so it gives exactly what
+calling their batch drivers in turn gives; what it saves is the Python between them
+(at B = 1 a kernel call and its wrapper cost more than the kernel's work) and, at
+large B, three of four passes over the batch (an environment's data stays in cache
+from decoding to observing).
+
+Pure, like the kernels it calls: the caller advances the random streams afterwards.
+"""
+
+from __future__ import annotations
+
+from numba import njit, prange
+
+from swarm_marl.kernels.decode import _decode_env
+from swarm_marl.kernels.dynamics import SUBSTEPS
+from swarm_marl.kernels.engagement import _side_scratch, _simulate_env
+from swarm_marl.kernels.observe import _observe_env
+from swarm_marl.kernels.strategies import DIRECT, _direct_env, _spread_env
+
+
+@njit(cache=True)
+def _step_env(b, decoding, steering, simulation, observation, c_scratch, a_scratch) -> None:
+    """Decode, steer, simulate and observe environment b (argument tuples: `step`)."""
+    (action, c_state, c_alive, memory, labels_memory, count_memory, c_keys, c_counters,
+     decode_params, controls, slots, means, stds, cold, formed, requested) = decoding  # fmt: skip
+    formed[b], requested[b] = _decode_env(
+        action[b], c_state[b], c_alive[b], memory[b], labels_memory[b], count_memory[b:b + 1],
+        c_keys[b], c_counters[b], decode_params, controls[b], slots[b], means[b], stds[b],
+        cold[b:b + 1],
+    )  # fmt: skip
+    kind, a_state, a_alive, asset, settings, limits, a_controls = steering
+    if kind == DIRECT:
+        _direct_env(a_state[b], asset, settings[0], settings[1], limits, a_controls[b])
+    else:
+        _spread_env(
+            a_state[b], a_alive[b], asset, settings[0], settings[1], settings[2], settings[3],
+            limits, a_controls[b],
+        )  # fmt: skip
+    dynamics, engagement, e_keys, e_counters, counts, c_out, a_out, c_alive_out, a_alive_out = (
+        simulation
+    )
+    _simulate_env(
+        c_state[b], a_state[b], c_alive[b], a_alive[b], controls[b], a_controls[b], dynamics,
+        engagement, e_keys[b], e_counters[b], counts[b], c_out[b], a_out[b], c_alive_out[b],
+        a_alive_out[b], c_scratch, a_scratch,
+    )  # fmt: skip
+    (modes, c_prev, a_prev, s_keys, s_counters, time_left, observe_params, low, high,
+     c_weights, c_means, c_cov, c_resp, c_motion, a_weights, a_means, a_cov, a_resp, a_motion,
+     obs_c, obs_a, ll, converged, fractions) = observation  # fmt: skip
+    fits_c = (c_weights, c_means, c_cov, c_resp, c_motion)
+    fits_a = (a_weights, a_means, a_cov, a_resp, a_motion)
+    _observe_env(
+        b, c_out, c_alive_out, a_out, a_alive_out, modes, c_prev, a_prev, s_keys, s_counters,
+        time_left, observe_params, low, high, fits_c, fits_a, obs_c, obs_a, ll, converged,
+        fractions,
+    )  # fmt: skip
+
+
+@njit(cache=True)
+def _step_chunk(first, last, decoding, steering, simulation, observation) -> None:
+    """Environments first..last-1, with one set of simulation scratch arrays for all."""
+    c_state, a_state = decoding[1], steering[1]
+    steps = int(simulation[0][SUBSTEPS])
+    c_scratch = _side_scratch(c_state.shape[1], steps)
+    a_scratch = _side_scratch(a_state.shape[1], steps)
+    for b in range(first, last):
+        _step_env(b, decoding, steering, simulation, observation, c_scratch, a_scratch)
+
+
+@njit(cache=True)
+def _step_serial(decoding, steering, simulation, observation, chunks) -> None:
+    _step_chunk(0, decoding[1].shape[0], decoding, steering, simulation, observation)
+
+
+@njit(cache=True, parallel=True)
+def _step_parallel(decoding, steering, simulation, observation, chunks) -> None:
+    num_envs = decoding[1].shape[0]
+    for chunk in prange(chunks):
+        first, last = chunk * num_envs // chunks, (chunk + 1) * num_envs // chunks
+        _step_chunk(first, last, decoding, steering, simulation, observation)
+
+
+def step(decoding: tuple, steering: tuple, simulation: tuple, observation: tuple, chunks: int):
+    """Run `_step_env` over the batch; `chunks` > 1: blocks of environments in parallel.
+
+    decoding: `_decode_serial`'s arguments (the commander's); steering: (strategy kind,
+    attacker states, alive, asset (2,) float64, settings (4,) float64 `[speed, turn
+    gain, front width, converge distance]`, `steering_params`, (B, Na, 2) float32
+    controls out); simulation: `simulate`'s arguments after the controls, `out` unpacked;
+    observation: `_observe_serial`'s arguments after the sides' states, each side's
+    fit arrays unpacked (numba's parallel loops take no nested tuples). The sides' new
+    states (simulation's outputs) are what is observed.
+    """
+    run = _step_parallel if chunks > 1 else _step_serial
+    run(decoding, steering, simulation, observation, chunks)
