@@ -59,6 +59,8 @@ COUNTER_KEYS = (
     "lost",  # controlled units gone this step: destroyed + expended + exited
 )
 """Per-step event counts reported by `step_controls`, each (B,) int64."""
+STEP_COUNTERS = (*COUNTER_KEYS, "commander_alive", "adversary_alive")
+"""`StepOutcome.counters`: the events, then each side's units alive after the step."""
 
 # Salts keep the random streams of different consumers apart under one seed.
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
@@ -447,17 +449,14 @@ class SwarmEngagement:
         whose bookkeeping then runs on numpy views of the engine's CPU tensors: a
         tenth of the per-op cost of torch at small B).
         """
-        cfg = self.config
         views = self._views
         if views is not None:
             step_count = views("step_count", self.step_count)
             totals = {key: views(key, total) for key, total in self.episode_totals.items()}
             alive = {name: side.alive.numpy() for name, side in self.sides.items()}
-            tensor = torch.from_numpy
         else:
             step_count, totals = self.step_count, self.episode_totals
             alive = {name: side.alive for name, side in self.sides.items()}
-            tensor = torch.as_tensor
         step_count += 1
         counters = dict(events)
         destroyed, expended = events["commander_destroyed"], events["commander_expended"]
@@ -466,7 +465,16 @@ class SwarmEngagement:
             totals[key] += counters[key]
         counters["commander_alive"] = alive["commander"].sum(1)
         counters["adversary_alive"] = alive["adversary"].sum(1)
+        return self._outcome(counters)
 
+    def _outcome(self, counters: dict[str, Any]) -> StepOutcome:
+        """Weight a counted step's rewards and end episodes (`STEP_COUNTERS` in, (B,) each)."""
+        cfg = self.config
+        if self._views is not None:
+            step_count = self._views("step_count", self.step_count)
+            tensor = torch.from_numpy
+        else:
+            step_count, tensor = self.step_count, torch.as_tensor
         terms = commander_reward_terms(counters, cfg.reward)
         reward = sum(terms.values())
         terminated = (counters["adversary_alive"] == 0) | (counters["commander_alive"] == 0)
@@ -507,12 +515,11 @@ class SwarmEngagement:
         )
         return self.last_observations
 
-    def _time_left(self, ahead: int = 0) -> torch.Tensor | np.ndarray:
-        """(B,) float32 fraction of the episode's decision steps left (`ahead` steps on:
-        numba backend only)."""
+    def _time_left(self) -> torch.Tensor | np.ndarray:
+        """(B,) float32 fraction of the episode's decision steps left."""
         cycles = self.config.max_cycles
         if self._views is not None:  # the same float32 operations in numpy
-            steps = (self._views("step_count", self.step_count) + ahead).astype(np.float32)
+            steps = self._views("step_count", self.step_count).astype(np.float32)
             one = np.float32(1.0)
             return one - np.clip(steps / np.float32(cycles), np.float32(0.0), one)
         return 1.0 - (self.step_count.float() / cycles).clamp(0.0, 1.0)
@@ -588,10 +595,8 @@ class SwarmEngagement:
 
     def _step_fused(self, commander_action: torch.Tensor) -> StepOutcome:
         """`step` in one kernel call (`kernels.step`): the same outcome, draws and state."""
-        decoded, events, observations = self._fused.step(
-            self, commander_action, self._time_left(ahead=1)
-        )
-        outcome = self._score(events)
+        decoded, counters, observations = self._fused.step(self, commander_action)
+        outcome = self._outcome(counters)
         self.last_observations = outcome.observations = observations
         outcome.decoded = self.last_decoded = {"commander": decoded}
         return outcome
@@ -662,4 +667,4 @@ class SwarmEngagement:
         self.observer._previous = saved["previous"]
 
 
-__all__ = ["COUNTER_KEYS", "StepOutcome", "SwarmEngagement"]
+__all__ = ["COUNTER_KEYS", "STEP_COUNTERS", "StepOutcome", "SwarmEngagement"]

@@ -21,6 +21,7 @@ import torch
 
 from swarm_marl.config import ScenarioConfig
 from swarm_marl.control import DecodedAction, GroupController
+from swarm_marl.engine import COUNTER_KEYS, STEP_COUNTERS
 from swarm_marl.kernels.decode import decode, decode_params
 from swarm_marl.kernels.dynamics import dynamics_params
 from swarm_marl.kernels.engagement import (
@@ -38,6 +39,7 @@ from swarm_marl.stats import GaussianMixtureFit
 
 if TYPE_CHECKING:
     from swarm_marl.engine import SwarmEngagement
+
 
 PARALLEL_FROM = 8
 """Batch size from which kernels run environments in parallel threads."""
@@ -102,25 +104,30 @@ class Simulator:
         )
         return self.finish(engine, out, counts)
 
-    def buffers(self, engine: SwarmEngagement) -> tuple:
+    def buffers(self, engine: SwarmEngagement, columns: int = len(COUNT_COLUMNS)) -> tuple:
         """(states, alive masks) of both sides as numpy views, new output arrays for them
         (callers may hold the old tensors, as the torch path makes new ones) and the
-        (B, 7) event counts."""
+        (B, columns) event counts (`COUNT_COLUMNS` first)."""
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
         states = (host(commander.state), host(adversary.state))
         alive = (host(commander.alive), host(adversary.alive))
         out = tuple(np.empty_like(a) for a in (*states, *alive))
-        counts = np.empty((engine.num_envs, len(COUNT_COLUMNS)), dtype=np.int64)
+        counts = np.empty((engine.num_envs, columns), dtype=np.int64)
         return states, alive, out, counts
 
     def finish(self, engine: SwarmEngagement, out: tuple, counts: np.ndarray) -> dict:
         """Advance the engagement stream, install the new side tensors, name the counts."""
         self.views("counters", engine.engagement_rng.counters)[:] += RANDOM_STREAMS
+        self.install(engine, out)
+        return dict(zip(COUNT_COLUMNS, np.ascontiguousarray(counts.T), strict=True))
+
+    @staticmethod
+    def install(engine: SwarmEngagement, out: tuple) -> None:
+        """Make the kernel's new (states, alive masks) the sides' tensors."""
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
         commander.state, adversary.state, commander.alive, adversary.alive = (
             torch.from_numpy(a) for a in out
         )
-        return dict(zip(COUNT_COLUMNS, np.ascontiguousarray(counts.T), strict=True))
 
 
 class NumbaObserver(SwarmObserver):
@@ -199,11 +206,15 @@ class NumbaObserver(SwarmObserver):
         return inputs, (*fits, *observations, ll, converged, fractions)
 
     def finish(self, inputs: tuple, outputs: tuple) -> dict[str, torch.Tensor]:
-        """Advance cold environments' streams, store the fits, wrap the vectors."""
+        """Advance cold environments' streams, then `store`."""
         modes, counters = inputs[0], inputs[4]
-        *fits, obs_c, obs_a, ll, converged, fractions = outputs
         counters += np.where(modes == COLD, COLD_DRAWS, 0)
         self.views("warm", self._warm)[:] = True
+        return self.store(outputs)
+
+    def store(self, outputs: tuple) -> dict[str, torch.Tensor]:
+        """Keep the kernel's fits (latest and next warm start), wrap the vectors."""
+        *fits, obs_c, obs_a, ll, converged, fractions = outputs
         for s, side in enumerate(SIDES):
             weights, means, cov, resp, motion = (torch.from_numpy(a) for a in fits[s])
             fit = GaussianMixtureFit(
@@ -297,9 +308,14 @@ class NumbaGroupController(GroupController):
     @staticmethod
     def finish(inputs: tuple, outputs: tuple) -> DecodedAction:
         """Advance the side's stream (one draw, two after a cold k-means), wrap the arrays."""
-        controls, slots, means, stds, cold, formed, requested = outputs
-        counters = inputs[4]
+        counters, cold = inputs[4], outputs[4]
         counters += 1 + cold
+        return NumbaGroupController.wrap(outputs)
+
+    @staticmethod
+    def wrap(outputs: tuple) -> DecodedAction:
+        """The kernel's outputs as a `DecodedAction`."""
+        controls, slots, means, stds, _, formed, requested = outputs
         return DecodedAction(
             controls=torch.from_numpy(controls),
             slots=torch.from_numpy(slots),
@@ -333,21 +349,23 @@ class FusedStep:
         return None if kernel is None else FusedStep(engine, *kernel)
 
     def step(
-        self, engine: SwarmEngagement, action: torch.Tensor, time_left: np.ndarray
+        self, engine: SwarmEngagement, action: torch.Tensor
     ) -> tuple[DecodedAction, dict[str, np.ndarray], dict[str, torch.Tensor]]:
-        """Commander's checked (B, 1+4G) action → (its decoded action, the step's events,
-        both sides' observations); the sides' tensors and streams move on as in `step`.
-        `time_left`: (B,) float32 after the step."""
+        """Commander's checked (B, 1+4G) action → (its decoded action, the step's
+        `STEP_COUNTERS`, both sides' observations). The sides' tensors, step counts,
+        episode totals and random streams move on as `SwarmEngagement.step` moves them."""
         controller, observer = engine.group_controller, engine.observer
-        simulator = engine._simulator
-        states, alive, out, counts = simulator.buffers(engine)
+        simulator, views = engine._simulator, engine._views
+        states, alive, out, counters = simulator.buffers(engine, len(STEP_COUNTERS))
         decode_rng = engine.sides["commander"].rng
         decode_in, decode_out = controller.buffers(alive[0].shape, decode_rng, "commander")
+        num_envs = engine.num_envs
+        time_left = np.empty(num_envs, np.float32)  # the kernel fills it before observing
         new = ((out[0], out[2]), (out[1], out[3]))  # the observed sides: states after the step
         observe_in, observe_out = observer.buffers(*new, time_left)
         a_controls = np.empty((*alive[1].shape, 2), np.float32)
+        totals = engine.episode_totals
         rng = engine.engagement_rng
-        num_envs = engine.num_envs
         fused_step(
             (host(action), states[0], alive[0], *decode_in, *decode_out),
             (self.kind, states[1], alive[1], self.asset, self.settings, self.limits, a_controls),
@@ -356,12 +374,18 @@ class FusedStep:
                 simulator.engagement,
                 simulator.views("keys", rng.keys),
                 simulator.views("counters", rng.counters),
-                counts,
+                counters,
                 *out,
+            ),
+            (
+                views("step_count", engine.step_count),
+                float(engine.config.max_cycles),
+                observer.views("warm", observer._warm),
+                *(views(key, totals[key]) for key in COUNTER_KEYS),
             ),
             (*observe_in, *observe_out[0], *observe_out[1], *observe_out[2:]),
             parallel_chunks(num_envs) if num_envs >= PARALLEL_FROM else 1,
         )
-        decoded = controller.finish(decode_in, decode_out)
-        events = simulator.finish(engine, out, counts)
-        return decoded, events, observer.finish(observe_in, observe_out)
+        simulator.install(engine, out)
+        named = dict(zip(STEP_COUNTERS, np.ascontiguousarray(counters.T), strict=True))
+        return controller.wrap(decode_out), named, observer.store(observe_out)
