@@ -22,14 +22,14 @@ def commander_reward_terms(counters: dict[str, Any], weights: RewardConfig) -> d
     (attackers off the map) is 0 unless a scenario counts exits as repelled. Counters
     are torch tensors or numpy arrays; the terms are of the same kind.
     """
-    count = {key: _as_float(value) for key, value in counters.items()}
+    eliminated = _as_float(counters["eliminated"])
     return {
-        "elimination": weights.elimination * count["eliminated"],
-        "superiority": weights.superiority * count["superiority_kills"],
-        "leak": weights.leak * count["leaked"],
-        "lost": weights.lost * count["lost"],
-        "exited": weights.exited * count["adversary_exited"],
-        "time": count["eliminated"] * 0.0 + weights.time,
+        "elimination": weights.elimination * eliminated,
+        "superiority": weights.superiority * _as_float(counters["superiority_kills"]),
+        "leak": weights.leak * _as_float(counters["leaked"]),
+        "lost": weights.lost * _as_float(counters["lost"]),
+        "exited": weights.exited * _as_float(counters["adversary_exited"]),
+        "time": eliminated * 0.0 + weights.time,
     }
 
 
@@ -39,11 +39,10 @@ def adversary_reward(
     """(B,) reward of a learned adversary: `-commander_reward` when zero-sum."""
     if weights.mode == "zero_sum":
         return -commander_reward
-    count = {key: _as_float(value) for key, value in counters.items()}
     return (
-        weights.leak * count["leaked"]
-        + weights.eliminated * count["eliminated"]
-        + weights.kills * count["commander_destroyed"]
-        + weights.exited * count["adversary_exited"]
+        weights.leak * _as_float(counters["leaked"])
+        + weights.eliminated * _as_float(counters["eliminated"])
+        + weights.kills * _as_float(counters["commander_destroyed"])
+        + weights.exited * _as_float(counters["adversary_exited"])
         + weights.time
     )

@@ -104,9 +104,10 @@ def episode_info(engine: SwarmEngagement, side: str = "commander", env: int = 0)
 
 def _host(tensor: torch.Tensor) -> np.ndarray:
     """numpy array of a tensor's values (a view for a CPU tensor)."""
-    if tensor.device.type == "cpu" and not tensor.requires_grad:
-        return tensor.numpy()
-    return tensor.detach().cpu().numpy()
+    try:
+        return tensor.numpy()  # CPU without grad: asking first costs more than this
+    except (TypeError, RuntimeError):  # another device / requires grad
+        return tensor.detach().cpu().numpy()
 
 
 class ViewRenderer:

@@ -111,7 +111,7 @@ class Simulator:
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
         states = (host(commander.state), host(adversary.state))
         alive = (host(commander.alive), host(adversary.alive))
-        out = tuple(np.empty_like(a) for a in (*states, *alive))
+        out = tuple(map(np.empty_like, (*states, *alive)))
         counts = np.empty((engine.num_envs, columns), dtype=np.int64)
         return states, alive, out, counts
 
@@ -125,8 +125,8 @@ class Simulator:
     def install(engine: SwarmEngagement, out: tuple) -> None:
         """Make the kernel's new (states, alive masks) the sides' tensors."""
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
-        commander.state, adversary.state, commander.alive, adversary.alive = (
-            torch.from_numpy(a) for a in out
+        commander.state, adversary.state, commander.alive, adversary.alive = map(
+            torch.from_numpy, out
         )
 
 
@@ -216,7 +216,7 @@ class NumbaObserver(SwarmObserver):
         """Keep the kernel's fits (latest and next warm start), wrap the vectors."""
         *fits, obs_c, obs_a, ll, converged, fractions = outputs
         for s, side in enumerate(SIDES):
-            weights, means, cov, resp, motion = (torch.from_numpy(a) for a in fits[s])
+            weights, means, cov, resp, motion = map(torch.from_numpy, fits[s])
             fit = GaussianMixtureFit(
                 weights, means, cov, torch.from_numpy(ll[:, s]), 0,
                 torch.from_numpy(converged[:, s]), resp,
@@ -381,7 +381,7 @@ class FusedStep:
                 views("step_count", engine.step_count),
                 float(engine.config.max_cycles),
                 observer.views("warm", observer._warm),
-                *(views(key, totals[key]) for key in COUNTER_KEYS),
+                *[views(key, totals[key]) for key in COUNTER_KEYS],
             ),
             (*observe_in, *observe_out[0], *observe_out[1], *observe_out[2:]),
             parallel_chunks(num_envs) if num_envs >= PARALLEL_FROM else 1,

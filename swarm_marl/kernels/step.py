@@ -31,11 +31,13 @@ from swarm_marl.kernels.strategies import DIRECT, _direct_env, _spread_env
 _DESTROYED, _EXPENDED, _COMMANDER_EXITED = 4, 5, 6
 _LOST, _COMMANDER_ALIVE, _ADVERSARY_ALIVE = 7, 8, 9
 _ZERO, _ONE = np.float32(0.0), np.float32(1.0)
+BLOCK = 16
+"""Environments a chunk takes through each phase before the next phase."""
 
 
 @njit(cache=True)
-def _step_env(b, decoding, steering, simulation, bookkeeping, observation, scratch) -> None:
-    """Decode, steer, simulate, count and observe environment b (arguments: `step`)."""
+def _control_env(b, decoding, steering) -> None:
+    """Environment b's per-unit controls: the commander's decoded, the attackers' steered."""
     (action, c_state, c_alive, memory, labels_memory, count_memory, c_keys, c_counters,
      decode_params, controls, slots, means, stds, cold, formed, requested) = decoding  # fmt: skip
     formed[b], requested[b] = _decode_env(
@@ -51,6 +53,13 @@ def _step_env(b, decoding, steering, simulation, bookkeeping, observation, scrat
             a_state[b], a_alive[b], asset, settings[0], settings[1], settings[2], settings[3],
             limits, a_controls[b],
         )  # fmt: skip
+
+
+@njit(cache=True)
+def _advance_env(b, decoding, steering, simulation, bookkeeping, scratch) -> None:
+    """Simulate environment b under its controls and count the step (`_score`'s counts)."""
+    c_state, c_alive, controls = decoding[1], decoding[2], decoding[9]
+    a_state, a_alive, a_controls = steering[1], steering[2], steering[6]
     dynamics, engagement, e_keys, e_counters, counters, c_out, a_out, c_alive_out, a_alive_out = (
         simulation
     )
@@ -61,16 +70,22 @@ def _step_env(b, decoding, steering, simulation, bookkeeping, observation, scrat
         a_alive_out[b], scratch[0], scratch[1],
     )  # fmt: skip
     # `SwarmEngagement._score`'s counting: step count, lost units, totals, alive counts
-    (step_count, cycles, warm, t_eliminated, t_superiority, t_leaked, t_adversary_exited,
-     t_destroyed, t_expended, t_commander_exited, t_lost) = bookkeeping  # fmt: skip
+    step_count, totals = bookkeeping[0], bookkeeping[3:]  # totals: COUNTER_KEYS order
     step_count[b] += 1
     row[_LOST] = row[_DESTROYED] + row[_EXPENDED] + row[_COMMANDER_EXITED]
-    totals = (t_eliminated, t_superiority, t_leaked, t_adversary_exited, t_destroyed,
-              t_expended, t_commander_exited, t_lost)  # fmt: skip
     for j in range(len(totals)):
         totals[j][b] += row[j]
     row[_COMMANDER_ALIVE] = np.count_nonzero(c_alive_out[b])
     row[_ADVERSARY_ALIVE] = np.count_nonzero(a_alive_out[b])
+
+
+@njit(cache=True)
+def _observe_step_env(b, decoding, simulation, bookkeeping, observation) -> None:
+    """Observe environment b after its step; then its streams move on."""
+    c_counters, cold = decoding[7], decoding[13]
+    e_counters = simulation[3]
+    c_out, a_out, c_alive_out, a_alive_out = simulation[5:]
+    step_count, cycles, warm = bookkeeping[0], bookkeeping[1], bookkeeping[2]
     (modes, c_prev, a_prev, s_keys, s_counters, time_left, observe_params, low, high,
      c_weights, c_means, c_cov, c_resp, c_motion, a_weights, a_means, a_cov, a_resp, a_motion,
      obs_c, obs_a, ll, converged, fractions) = observation  # fmt: skip
@@ -94,12 +109,22 @@ def _step_env(b, decoding, steering, simulation, bookkeeping, observation, scrat
 
 @njit(cache=True)
 def _step_chunk(first, last, decoding, steering, simulation, bookkeeping, observation) -> None:
-    """Environments first..last-1, with one set of simulation scratch arrays for all."""
+    """Environments first..last-1, with one set of simulation scratch arrays for all.
+
+    Phase by phase over blocks of `BLOCK` environments: each phase's code stays in the
+    instruction cache for a block, whose data stays in the data caches between phases.
+    """
     c_state, a_state = decoding[1], steering[1]
     steps = int(simulation[0][SUBSTEPS])
     scratch = (_side_scratch(c_state.shape[1], steps), _side_scratch(a_state.shape[1], steps))
-    for b in range(first, last):
-        _step_env(b, decoding, steering, simulation, bookkeeping, observation, scratch)
+    for start in range(first, last, BLOCK):
+        end = min(start + BLOCK, last)
+        for b in range(start, end):
+            _control_env(b, decoding, steering)
+        for b in range(start, end):
+            _advance_env(b, decoding, steering, simulation, bookkeeping, scratch)
+        for b in range(start, end):
+            _observe_step_env(b, decoding, simulation, bookkeeping, observation)
 
 
 @njit(cache=True)
