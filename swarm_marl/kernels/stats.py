@@ -50,6 +50,7 @@ _LOWEST32 = float(np.finfo(np.float32).min)
 # torch's E-step zeroes exp(log p - peak) at or below 2 exp(log(tiny32) + 0.5): no
 # subnormal responsibilities, and exactly 0 for what float32 cannot hold anyway.
 _EXP_CUT = math.log(2.0) + math.log(_TINY32) + 0.5
+_SCALES_FLUSH = 1e200  # a product of E-step scales (<= K each) is logged beyond this
 _ENABLED_MASS = 1e-6  # during EM a component with less responsibility mass is dropped
 _PD_MARGIN = 1.0 - 1e-6  # |σxy| < margin·sqrt(σxx σyy): Σ positive definite under rounding
 
@@ -519,6 +520,7 @@ def _e_step(
         log_norm[j] = log_w - 0.5 * math.log(det) - _LOG_2PI
     log_prob = np.empty(num_components)
     total_ll = 0.0
+    scales = 1.0  # product of the points' scales (each in [1, K]), logged in batches
     for n in range(num_points):
         if not alive[n]:
             resp[n, :] = 0.0
@@ -549,10 +551,15 @@ def _e_step(
                     value = math.exp(shifted)
             resp[n, j] = value
             scale += value
+        inverse = 1.0 / scale  # a multiply per component instead of a divide
         for j in range(num_components):
-            resp[n, j] /= scale
-        total_ll += peak + math.log(scale)
-    return total_ll / max(count, 1)
+            resp[n, j] *= inverse
+        total_ll += peak
+        scales *= scale  # one log per batch of points instead of one per point
+        if scales > _SCALES_FLUSH:
+            total_ll += math.log(scales)
+            scales = 1.0
+    return (total_ll + math.log(scales)) / max(count, 1)
 
 
 @njit(**_OPTIONS)
