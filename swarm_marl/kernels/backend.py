@@ -9,7 +9,9 @@ environments over the CPU's threads.
 At B = 1 a kernel call costs a few microseconds and so does every torch op around
 it, so the glue here avoids torch ops: numpy views of the long-lived tensors (random
 streams, group memory) are made once (`HostViews`), outputs are fresh numpy arrays
-the kernels fill completely, and bookkeeping is done on numpy views.
+the kernels fill completely, and bookkeeping is done on numpy views. `FusedStep`
+goes further for the common case (external commander, built-in `direct`/`spread`
+attackers): the whole decision step is one kernel call over the classes' own buffers.
 """
 
 from __future__ import annotations
