@@ -46,7 +46,7 @@ from swarm_marl.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.stats import GaussianMixtureFit
 
 if TYPE_CHECKING:
-    from swarm_marl.kernels.backend import HostViews
+    from swarm_marl.kernels.backend import FusedStep, HostViews
 
 COUNTER_KEYS = (
     "eliminated",  # adversary units eliminated by controlled units
@@ -59,6 +59,8 @@ COUNTER_KEYS = (
     "lost",  # controlled units gone this step: destroyed + expended + exited
 )
 """Per-step event counts reported by `step_controls`, each (B,) int64."""
+STEP_COUNTERS = (*COUNTER_KEYS, "commander_alive", "adversary_alive")
+"""`StepOutcome.counters`: the events, then each side's units alive after the step."""
 
 # Salts keep the random streams of different consumers apart under one seed.
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
@@ -205,6 +207,12 @@ class SwarmEngagement:
             for side, spec in specs.items()
         }
         """The driver of each side the caller does not act for (None: external)."""
+        self._fused: FusedStep | None = None
+        """The one-kernel `step` where the sides allow it (numba backend)."""
+        if self.backend == "numba":
+            from swarm_marl.kernels.backend import FusedStep
+
+            self._fused = FusedStep.for_engine(self)
 
         self.step_count = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
         self.episode_totals = {
@@ -441,17 +449,14 @@ class SwarmEngagement:
         whose bookkeeping then runs on numpy views of the engine's CPU tensors: a
         tenth of the per-op cost of torch at small B).
         """
-        cfg = self.config
         views = self._views
         if views is not None:
             step_count = views("step_count", self.step_count)
             totals = {key: views(key, total) for key, total in self.episode_totals.items()}
             alive = {name: side.alive.numpy() for name, side in self.sides.items()}
-            tensor = torch.from_numpy
         else:
             step_count, totals = self.step_count, self.episode_totals
             alive = {name: side.alive for name, side in self.sides.items()}
-            tensor = torch.as_tensor
         step_count += 1
         counters = dict(events)
         destroyed, expended = events["commander_destroyed"], events["commander_expended"]
@@ -460,7 +465,16 @@ class SwarmEngagement:
             totals[key] += counters[key]
         counters["commander_alive"] = alive["commander"].sum(1)
         counters["adversary_alive"] = alive["adversary"].sum(1)
+        return self._outcome(counters)
 
+    def _outcome(self, counters: dict[str, Any]) -> StepOutcome:
+        """Weight a counted step's rewards and end episodes (`STEP_COUNTERS` in, (B,) each)."""
+        cfg = self.config
+        if self._views is not None:
+            step_count = self._views("step_count", self.step_count)
+            tensor = torch.from_numpy
+        else:
+            step_count, tensor = self.step_count, torch.as_tensor
         terms = commander_reward_terms(counters, cfg.reward)
         reward = sum(terms.values())
         terminated = (counters["adversary_alive"] == 0) | (counters["commander_alive"] == 0)
@@ -553,6 +567,8 @@ class SwarmEngagement:
             if given[side] is None:
                 raise ValueError(f"{side} is external: pass {side}_action to step")
             checked[side] = self._check_action(side, given[side])
+        if self._fused is not None and not self.timer.enabled:  # the timer needs phases
+            return self._step_fused(checked["commander"])
         decoded: dict[str, DecodedAction] = {}
         controls: dict[str, torch.Tensor] = {}
         for side, action in checked.items():
@@ -575,6 +591,14 @@ class SwarmEngagement:
             outcome.observations = self.observe()
         outcome.decoded = decoded
         self.last_decoded = decoded
+        return outcome
+
+    def _step_fused(self, commander_action: torch.Tensor) -> StepOutcome:
+        """`step` in one kernel call (`kernels.step`): the same outcome, draws and state."""
+        decoded, counters, observations = self._fused.step(self, commander_action)
+        outcome = self._outcome(counters)
+        self.last_observations = outcome.observations = observations
+        outcome.decoded = self.last_decoded = {"commander": decoded}
         return outcome
 
     def _outside_map(self, state: torch.Tensor) -> torch.Tensor:
@@ -643,4 +667,4 @@ class SwarmEngagement:
         self.observer._previous = saved["previous"]
 
 
-__all__ = ["COUNTER_KEYS", "StepOutcome", "SwarmEngagement"]
+__all__ = ["COUNTER_KEYS", "STEP_COUNTERS", "StepOutcome", "SwarmEngagement"]
