@@ -175,6 +175,18 @@ def _score_arrays(name: str, runs: Runs, side: str) -> tuple[dict[str, np.ndarra
     return arrays, scenarios, episodes.pop()
 
 
+def _compare(statistic, ours: np.ndarray, theirs: np.ndarray, baseline: str, options: dict):
+    """`statistic(ours, theirs)` on run scores, with its stratified bootstrap interval."""
+    point = statistic(intervals.run_scores(ours), intervals.run_scores(theirs))
+    low, high = intervals.stratified_bootstrap_ci(ours, theirs, statistic=statistic, **options)
+    return {
+        "over": baseline,
+        "metric": IMPROVEMENT_METRIC,
+        "value": float(point),
+        "ci": [low, high],
+    }
+
+
 def _steps_to_clear(arrays: dict[str, np.ndarray], options: dict) -> dict[str, Any]:
     """Mean steps of the cleared episodes pooled over runs and scenarios, with a paired
     bootstrap interval (NaN where nothing was cleared)."""
@@ -241,30 +253,11 @@ def aggregate_groups(
         if has_baseline and name != baseline:
             ours = arrays[IMPROVEMENT_METRIC]
             theirs = scored[baseline][0][IMPROVEMENT_METRIC]
-            point = intervals.probability_of_improvement(
-                intervals.run_scores(ours), intervals.run_scores(theirs)
-            )
-            low, high = intervals.stratified_bootstrap_ci(
-                ours, theirs, statistic=intervals.probability_of_improvement, **options
-            )
-            entry["probability_of_improvement"] = {
-                "over": baseline,
-                "metric": IMPROVEMENT_METRIC,
-                "value": point,
-                "ci": [low, high],
-            }
-            difference = intervals.iqm_difference(
-                intervals.run_scores(ours), intervals.run_scores(theirs)
-            )
-            low, high = intervals.stratified_bootstrap_ci(
-                ours, theirs, statistic=intervals.iqm_difference, **options
-            )
-            entry["difference"] = {
-                "over": baseline,
-                "metric": IMPROVEMENT_METRIC,
-                "value": float(difference),
-                "ci": [low, high],
-            }
+            for key, statistic in (
+                ("probability_of_improvement", intervals.probability_of_improvement),
+                ("difference", intervals.iqm_difference),
+            ):
+                entry[key] = _compare(statistic, ours, theirs, baseline, options)
         result[name] = entry
     return {
         "method": {
