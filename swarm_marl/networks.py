@@ -54,10 +54,14 @@ class ObservationEncoder(nn.Module):
         return torch.where(self.is_cov, signed_root, observation) * self.scale
 
 
-def mlp(sizes: Sequence[int], out: int, activation=nn.ReLU) -> nn.Sequential:
+def mlp(
+    sizes: Sequence[int], out: int, activation=nn.ReLU, layer_norm: bool = False
+) -> nn.Sequential:
+    """Linear layers through `sizes` then to `out`; each hidden layer is followed by a
+    LayerNorm (if `layer_norm`) and the activation."""
     layers: list[nn.Module] = []
     for a, b in itertools.pairwise(sizes):
-        layers += [nn.Linear(a, b), activation()]
+        layers += [nn.Linear(a, b), *([nn.LayerNorm(b)] if layer_norm else []), activation()]
     layers.append(nn.Linear(sizes[-1], out))
     return nn.Sequential(*layers)
 
@@ -84,7 +88,11 @@ class ActorNetwork(nn.Module):
 
 
 class CriticNetwork(nn.Module):
-    """Q(observation, action): observation features, then with the action, hidden layers."""
+    """Q(observation, action): observation features, then with the action, hidden layers.
+
+    `layer_norm` puts a LayerNorm before every ReLU (the extractor's and the hidden
+    layers'), which bounds the features the Q head sees and keeps the critic's scale from
+    drifting (Ball et al. 2023; Bjorck et al. 2022 on seed-to-seed variance)."""
 
     def __init__(
         self,
@@ -92,11 +100,13 @@ class CriticNetwork(nn.Module):
         features: int,
         hidden: Sequence[int],
         action_size: int,
+        layer_norm: bool = False,
     ) -> None:
         super().__init__()
         self.encoder = encoder
-        self.features = nn.Sequential(nn.Linear(encoder.size, features), nn.ReLU())
-        self.head = mlp([features + action_size, *hidden], 1)
+        norm = [nn.LayerNorm(features)] if layer_norm else []
+        self.features = nn.Sequential(nn.Linear(encoder.size, features), *norm, nn.ReLU())
+        self.head = mlp([features + action_size, *hidden], 1, layer_norm=layer_norm)
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
         features = self.features(self.encoder(observation))

@@ -33,3 +33,46 @@ def test_encoder_rescales_the_documented_fields(layout, k):
         * scale
     )
     assert torch.equal(encoder(observation), expected)
+
+
+@pytest.mark.parametrize("layer_norm", [False, True])
+def test_critic_layer_norm_normalises_every_hidden_layer(layer_norm):
+    from torch import nn
+
+    from swarm_marl.networks import CriticNetwork
+
+    cfg = load_scenario("paper_s1")
+    torch.manual_seed(0)
+    critic = CriticNetwork(ObservationEncoder(cfg), 32, [16, 8], 21, layer_norm=layer_norm)
+    modules = [*critic.features, *critic.head]
+    norms = [m for m in modules if isinstance(m, nn.LayerNorm)]
+    assert len(norms) == (3 if layer_norm else 0)
+    for index, module in enumerate(modules):  # each LayerNorm sits between Linear and ReLU
+        if isinstance(module, nn.LayerNorm):
+            assert isinstance(modules[index - 1], nn.Linear)
+            assert isinstance(modules[index + 1], nn.ReLU)
+    observation, action = torch.rand(4, ObservationEncoder(cfg).size) * 0.1, torch.rand(4, 21)
+    before = critic(observation, action)
+    with torch.no_grad():  # a normalised layer does not see the scale of its input layer
+        critic.features[0].weight.mul_(10.0)
+        critic.features[0].bias.mul_(10.0)
+    after = critic(observation, action)
+    assert before.shape == (4, 1)
+    assert torch.allclose(before, after, atol=1e-4) == layer_norm
+
+
+def test_critic_layer_norm_comes_from_the_agent_config():
+    from torch import nn
+
+    from swarm_marl.train.builders import make_critic
+    from swarm_marl.train.config import AgentConfig
+
+    cfg = load_scenario("paper_s1")
+    agent = AgentConfig.model_validate({"network": {"features": 32, "hidden": [16]}})
+    assert not any(isinstance(m, nn.LayerNorm) for m in make_critic(agent, cfg).modules())
+    agent = AgentConfig.model_validate(
+        {"network": {"features": 32, "hidden": [16], "critic_layer_norm": True}}
+    )
+    assert sum(isinstance(m, nn.LayerNorm) for m in make_critic(agent, cfg).modules()) == 2
+    with pytest.raises(ValueError, match="critic_layer_norm"):
+        AgentConfig.model_validate({"network": {"critic_layer_norm": "sometimes"}})

@@ -86,7 +86,11 @@ def make_critic(
 ) -> TensorDictModule:
     net, keys = agent.network, side_keys(side)
     network = CriticNetwork(
-        ObservationEncoder(scenario), net.features, net.hidden, scenario.action.action_size
+        ObservationEncoder(scenario),
+        net.features,
+        net.hidden,
+        scenario.action.action_size,
+        layer_norm=net.critic_layer_norm,
     )
     return TensorDictModule(
         network,

@@ -37,6 +37,8 @@ class NetworkConfig(Section):
         default_factory=lambda: [500, 300, 100]
     )
     """Hidden layers after the extractor (paper: 500-300-100), actor and critics alike."""
+    critic_layer_norm: bool = False
+    """LayerNorm before each ReLU of the critics (not in the paper; policy files unchanged)."""
 
 
 class OptimConfig(Section):
