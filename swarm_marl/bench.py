@@ -312,7 +312,7 @@ class BenchActions:
 
 
 def benchmark_pettingzoo(
-    scenario: str = "paper_s1", steps: int = 60, actions: str = "random"
+    scenario: str = "paper_s1", steps: int = 200, actions: str = "random", warmup: int = 25
 ) -> list[EnvBenchRow]:
     """The PettingZoo step with each backend, and with the paper's pipeline.
 
@@ -327,13 +327,15 @@ def benchmark_pettingzoo(
         draw = BenchActions(actions, 1, env.action_space("commander_0").shape[0])
         env.reset(seed=0)
         seconds = 0.0
-        for index in range(steps + 5):  # five warm-up steps (kernels load from the cache)
+        # warm-up steps, about an episode: kernels load from the cache, first calls
+        # of every code path (resets included) are not timed
+        for index in range(steps + warmup):
             if not env.agents:
                 env.reset()
             action = draw()[0].numpy()
             start = time.perf_counter()
             env.step({agent: action for agent in env.agents})
-            if index >= 5:
+            if index >= warmup:
                 seconds += time.perf_counter() - start
         rows.append(EnvBenchRow(label, 1, steps, seconds))
     return rows

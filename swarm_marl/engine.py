@@ -85,16 +85,41 @@ def choose_backend(config: ScenarioConfig, device: torch.device) -> str:
     return wanted
 
 
+class HostTensors(Mapping[str, torch.Tensor]):
+    """Read-only mapping of (B,) numpy arrays seen as CPU tensors that share their
+    memory, each made on its first read (at B = 1 making a tensor costs more than the
+    step's arithmetic, and most steps' counters and reward terms are never read)."""
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        self._arrays = arrays
+        self._tensors: dict[str, torch.Tensor] = {}
+
+    def __getitem__(self, key: str) -> torch.Tensor:
+        tensor = self._tensors.get(key)
+        if tensor is None:
+            tensor = self._tensors[key] = torch.from_numpy(self._arrays[key])
+        return tensor
+
+    def __iter__(self):
+        return iter(self._arrays)
+
+    def __len__(self) -> int:
+        return len(self._arrays)
+
+    def __repr__(self) -> str:
+        return f"HostTensors({dict(self)!r})"
+
+
 @dataclass
 class StepOutcome:
     """Result of one decision step; every tensor is (B,)."""
 
     reward: torch.Tensor  # commander reward, float32
     adversary_reward: torch.Tensor  # float32
-    reward_terms: dict[str, torch.Tensor]  # weighted commander terms, sum = reward
+    reward_terms: Mapping[str, torch.Tensor]  # weighted commander terms, sum = reward
     terminated: torch.Tensor  # bool: a side has no units left
     truncated: torch.Tensor  # bool: max_cycles reached without termination
-    counters: dict[str, torch.Tensor]  # COUNTER_KEYS plus alive counts, int64
+    counters: Mapping[str, torch.Tensor]  # COUNTER_KEYS plus alive counts, int64
     observations: dict[str, torch.Tensor] | None = None  # per side (B, D), from `step`
     decoded: dict[str, DecodedAction] | None = None  # per side decoded high-level action
 
@@ -480,13 +505,18 @@ class SwarmEngagement:
         terminated = (counters["adversary_alive"] == 0) | (counters["commander_alive"] == 0)
         truncated = (step_count >= cfg.max_cycles) & ~terminated
         adversary = adversary_reward(counters, reward, cfg.adversary_reward)
+        if self._views is not None:
+            terms, counters = HostTensors(terms), HostTensors(counters)
+        else:
+            terms = {key: tensor(value) for key, value in terms.items()}
+            counters = {key: tensor(value) for key, value in counters.items()}
         return StepOutcome(
             reward=tensor(reward),
             adversary_reward=tensor(adversary),
-            reward_terms={key: tensor(value) for key, value in terms.items()},
+            reward_terms=terms,
             terminated=tensor(terminated),
             truncated=tensor(truncated),
-            counters={key: tensor(value) for key, value in counters.items()},
+            counters=counters,
         )
 
     # ------------------------------------------------------------------ high level

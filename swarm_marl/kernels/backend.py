@@ -16,6 +16,7 @@ attackers): the whole decision step is one kernel call over the classes' own buf
 
 from __future__ import annotations
 
+import operator
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -81,6 +82,10 @@ class Simulator:
         self.dynamics = dynamics_params(config.dynamics)
         self.engagement = engagement_params(config)
         self.views = HostViews()
+        self._installed: tuple[tuple, tuple] | None = None  # (tensors, their arrays)
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_installed": None}  # copies would not share memory
 
     def step(
         self,
@@ -111,9 +116,14 @@ class Simulator:
         (callers may hold the old tensors, as the torch path makes new ones) and the
         (B, columns) event counts (`COUNT_COLUMNS` first)."""
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
-        states = (host(commander.state), host(adversary.state))
-        alive = (host(commander.alive), host(adversary.alive))
-        out = tuple(map(np.empty_like, (*states, *alive)))
+        tensors = (commander.state, adversary.state, commander.alive, adversary.alive)
+        installed = self._installed
+        if installed is not None and all(map(operator.is_, tensors, installed[0])):
+            arrays = installed[1]  # the sides still hold the tensors of the last step
+        else:
+            arrays = tuple(map(host, tensors))
+        states, alive = arrays[:2], arrays[2:]
+        out = tuple(map(np.empty_like, arrays))
         counts = np.empty((engine.num_envs, columns), dtype=np.int64)
         return states, alive, out, counts
 
@@ -123,23 +133,45 @@ class Simulator:
         self.install(engine, out)
         return dict(zip(COUNT_COLUMNS, np.ascontiguousarray(counts.T), strict=True))
 
-    @staticmethod
-    def install(engine: SwarmEngagement, out: tuple) -> None:
+    def install(self, engine: SwarmEngagement, out: tuple) -> None:
         """Make the kernel's new (states, alive masks) the sides' tensors."""
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
-        commander.state, adversary.state, commander.alive, adversary.alive = map(
-            torch.from_numpy, out
-        )
+        tensors = tuple(map(torch.from_numpy, out))
+        commander.state, adversary.state, commander.alive, adversary.alive = tensors
+        self._installed = (tensors, out)
 
 
 class NumbaObserver(SwarmObserver):
     """`SwarmObserver` whose fits, motion and vectors come from one kernel call.
 
     The warm-start state is the torch observer's: `_previous[side]` (the last fit,
-    responsibilities included) and `_warm`; `latest[side]` is a `SwarmSummary`.
+    responsibilities included) and `_warm`; `latest[side]` is a `SwarmSummary`. Both
+    are made from the kernel's arrays when first read after a step (most steps only
+    need the arrays, for the next warm start), so a step makes no tensors for them.
     """
 
+    @property
+    def latest(self) -> dict[str, SwarmSummary]:
+        self._wrap_pending()
+        return self._latest
+
+    @latest.setter
+    def latest(self, value: dict[str, SwarmSummary]) -> None:
+        self._wrap_pending()
+        self._latest = value
+
+    @property
+    def _previous(self) -> dict[str, GaussianMixtureFit | None]:
+        self._wrap_pending()
+        return self._previous_fits
+
+    @_previous.setter
+    def _previous(self, value: dict[str, GaussianMixtureFit | None]) -> None:
+        self._wrap_pending()
+        self._previous_fits = value
+
     def __init__(self, config, num_envs, device, rng) -> None:
+        self._pending: tuple | None = None  # the latest kernel outputs, not yet wrapped
         super().__init__(config, num_envs, device, rng)
         self.params = observation_params(config, self.reg_covar)
         self.bounds = (self.low.numpy(), self.high.numpy())
@@ -163,8 +195,12 @@ class NumbaObserver(SwarmObserver):
         """The kernel's arguments after the sides' states: (inputs, outputs) in
         `_observe_env`'s order, from the warm-start state and `only` (KEEP rows)."""
         num_envs, k = self.num_envs, self.config.observation.n_components
-        previous = self._previous
-        have_previous = previous["commander"] is not None
+        pending = self._pending
+        if only is not None:  # KEEP rows copy the previous fit's tensors
+            self._wrap_pending()
+            pending = None
+        previous = self._previous_fits
+        have_previous = pending is not None or previous["commander"] is not None
         keep = only is not None and have_previous  # the others keep their fit
         warm = self.views("warm", self._warm)
         if keep:
@@ -175,14 +211,15 @@ class NumbaObserver(SwarmObserver):
         else:
             modes = np.full(num_envs, COLD, dtype=np.int64)
         fits, prev_resp = [], []
-        for side, (state, _) in (("commander", commander), ("adversary", adversary)):
+        for s, (side, (state, _)) in enumerate((("commander", commander), ("adversary", adversary))):
             n = state.shape[1]
             fit = previous[side]
-            prev_resp.append(
-                np.zeros((num_envs, n, k), np.float32)
-                if fit is None
-                else host(fit.responsibilities)
-            )
+            if pending is not None:
+                prev_resp.append(pending[0][s][3])  # the last fit's responsibilities
+            elif fit is None:
+                prev_resp.append(np.zeros((num_envs, n, k), np.float32))
+            else:
+                prev_resp.append(host(fit.responsibilities))
             fits.append(_empty_fit(num_envs, n, k, fit if keep else None))
         ll = np.empty((num_envs, 2), np.float32)
         converged = np.empty((num_envs, 2), np.bool_)
@@ -217,16 +254,24 @@ class NumbaObserver(SwarmObserver):
     def store(self, outputs: tuple) -> dict[str, torch.Tensor]:
         """Keep the kernel's fits (latest and next warm start), wrap the vectors."""
         *fits, obs_c, obs_a, ll, converged, fractions = outputs
+        self._pending = (fits, ll, converged, fractions)
+        return {"commander": torch.from_numpy(obs_c), "adversary": torch.from_numpy(obs_a)}
+
+    def _wrap_pending(self) -> None:
+        """The pending kernel outputs as `_previous` fits and `latest` summaries."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            return
+        fits, ll, converged, fractions = pending
         for s, side in enumerate(SIDES):
             weights, means, cov, resp, motion = map(torch.from_numpy, fits[s])
             fit = GaussianMixtureFit(
                 weights, means, cov, torch.from_numpy(ll[:, s]), 0,
                 torch.from_numpy(converged[:, s]), resp,
             )  # fmt: skip
-            self._previous[side] = fit
+            self._previous_fits[side] = fit
             fraction = torch.from_numpy(fractions[:, s])
-            self.latest[side] = SwarmSummary(fit=fit, alive_fraction=fraction, motion=motion)
-        return {"commander": torch.from_numpy(obs_c), "adversary": torch.from_numpy(obs_a)}
+            self._latest[side] = SwarmSummary(fit=fit, alive_fraction=fraction, motion=motion)
 
 
 def _empty_fit(num_envs: int, n: int, k: int, keep: GaussianMixtureFit | None) -> tuple:
@@ -318,14 +363,31 @@ class NumbaGroupController(GroupController):
     def wrap(outputs: tuple) -> DecodedAction:
         """The kernel's outputs as a `DecodedAction`."""
         controls, slots, means, stds, _, formed, requested = outputs
-        return DecodedAction(
-            controls=torch.from_numpy(controls),
-            slots=torch.from_numpy(slots),
-            group_count=torch.from_numpy(formed),
-            requested_groups=torch.from_numpy(requested),
-            means=torch.from_numpy(means),
-            stds=torch.from_numpy(stds),
+        return HostDecodedAction(
+            controls=controls,
+            slots=slots,
+            group_count=formed,
+            requested_groups=requested,
+            means=means,
+            stds=stds,
         )
+
+
+class HostDecodedAction(DecodedAction):
+    """A `DecodedAction` over the kernel's numpy arrays: each field becomes a CPU tensor
+    sharing the array's memory when first read (most steps read one field or none)."""
+
+    def __init__(self, **fields: np.ndarray | torch.Tensor) -> None:
+        self.__dict__["_arrays"] = fields
+
+    def __getattr__(self, name: str) -> torch.Tensor:
+        arrays = self.__dict__.get("_arrays")
+        if arrays is None or name not in arrays:
+            raise AttributeError(name)
+        value = arrays[name]
+        tensor = value if isinstance(value, torch.Tensor) else torch.from_numpy(value)
+        self.__dict__[name] = tensor
+        return tensor
 
 
 class FusedStep:
