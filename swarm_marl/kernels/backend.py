@@ -211,7 +211,7 @@ class NumbaObserver(SwarmObserver):
         else:
             modes = np.full(num_envs, COLD, dtype=np.int64)
         fits, prev_resp = [], []
-        for s, (side, (state, _)) in enumerate((("commander", commander), ("adversary", adversary))):
+        for s, (side, (state, _)) in enumerate(zip(SIDES, (commander, adversary), strict=True)):
             n = state.shape[1]
             fit = previous[side]
             if pending is not None:
