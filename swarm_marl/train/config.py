@@ -124,7 +124,8 @@ def _check_prior_side(source: str, side: str) -> None:
             raise ValueError(f"agent.prior.source: {exc}") from None
         if policy_side != side:
             raise ValueError(
-                f"agent.prior.source: {source!r} is a {policy_side} policy and the {side} learns"
+                f"agent.prior.source: {source!r} is a policy of the {policy_side}, and the "
+                f"{side} learns (the prior must act for the learning side)"
             )
 
 

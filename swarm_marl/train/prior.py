@@ -18,6 +18,8 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
+from swarm_marl.config import ScenarioConfig
+from swarm_marl.observation import observation_size
 from swarm_marl.train.builders import side_keys
 
 
@@ -53,9 +55,25 @@ def prior_policy(source: str, env: EnvBase, side: str = "commander", seed: int =
     if source.startswith("policy:"):
         from swarm_marl.train.policy import load_policy
 
-        agent, _ = load_policy(source.partition(":")[2], side)
+        agent, payload = load_policy(source.partition(":")[2], side)
+        _check_policy_fits(source, ScenarioConfig.model_validate(payload["scenario"]), env)
         return agent.actor
     raise ValueError(f"agent.prior.source: {source!r} has no policy to collect from")
+
+
+def _check_policy_fits(source: str, trained_on: ScenarioConfig, env: EnvBase) -> None:
+    """Refuse a prior policy whose observation or action size differs from a scenario of
+    `env` (a mixture env: from any of its parts), naming both sizes."""
+    expected = (observation_size(trained_on), trained_on.action.action_size)
+    for part in getattr(env, "parts", None) or [env]:
+        config = part.engine.config
+        sizes = (observation_size(config), config.action.action_size)
+        if sizes != expected:
+            raise ValueError(
+                f"agent.prior.source: {source!r} takes observations of {expected[0]} and "
+                f"actions of {expected[1]} numbers; scenario {config.name!r} has {sizes[0]} "
+                f"and {sizes[1]}"
+            )
 
 
 def collect_prior(

@@ -127,7 +127,7 @@ def test_bad_prior_sources_are_refused_by_name(source, message):
 
 def test_a_policy_prior_must_act_for_the_learning_side(tmp_path):
     _saved_policy(tmp_path / "attacker.pt", "adversary")
-    with pytest.raises(ConfigError, match="is a adversary policy and the commander learns"):
+    with pytest.raises(ConfigError, match="is a policy of the adversary, and the commander learns"):
         _config(f"agent.prior.source=policy:{tmp_path / 'attacker.pt'}")
     config = load_run_config(
         "s1_only",
@@ -139,6 +139,21 @@ def test_a_policy_prior_must_act_for_the_learning_side(tmp_path):
         ],
     )
     assert config.agent.prior.source.startswith("policy:")
+
+
+def test_a_policy_prior_of_another_observation_size_is_refused_before_collecting(tmp_path):
+    config = _config()
+    scenario = builders.stage_scenario_config(config.curriculum.stages[1])
+    other = scenario.model_copy(update={"observation": scenario.observation.model_copy(
+        update={"n_components": scenario.observation.n_components + 1})})  # fmt: skip
+    actor = builders.make_actor(config.agent, other, "commander")
+    path = tmp_path / "wider.pt"
+    save_policy(path, actor.module.state_dict(), config.agent.model_dump(), other.model_dump())
+    source = f"policy:{path}"
+    with pytest.raises(ValueError, match=r"takes observations of \d+ and actions of \d+"):
+        collect_prior(
+            _stage_env(_config(f"agent.prior.source={source}")), 64, 32, 0.1, source=source
+        )
 
 
 def test_policy_prior_transitions_carry_the_saved_actor_deterministic_actions(tmp_path):
