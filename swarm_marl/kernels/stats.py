@@ -453,43 +453,44 @@ def kmeans(
 
 @njit(**_OPTIONS)
 def _m_step(
-    x: np.ndarray,
-    alive: np.ndarray,
+    xs: np.ndarray,
+    ys: np.ndarray,
     resp: np.ndarray,
     reg_covar: float,
     params: np.ndarray,
     mass: np.ndarray,
 ) -> None:
     """`mixture._m_step` in float64: packed params (K, 6) `[w, μx, μy, σxx, σxy, σyy]`
-    and masses (K,) from (N, K) responsibilities of the centred (N, 2) points."""
-    num_points, num_components = resp.shape
-    moments = np.zeros((num_components, 6))  # Σr·[1, x, y, x², xy, y²]
-    for n in range(num_points):
-        if not alive[n]:
-            continue
-        px, py = x[n, 0], x[n, 1]
-        for j in range(num_components):
-            r = resp[n, j]
-            if r != 0.0:
-                rx, ry = r * px, r * py
-                moments[j, 0] += r
-                moments[j, 1] += rx
-                moments[j, 2] += ry
-                moments[j, 3] += rx * px
-                moments[j, 4] += rx * py
-                moments[j, 5] += ry * py
+    and masses (K,) from (K, N) responsibilities (0 for dead points) of the centred
+    points (xs, ys)."""
+    num_components, num_points = resp.shape
     total = 0.0
     for j in range(num_components):
-        total += moments[j, 0]
-    for j in range(num_components):
-        m = moments[j, 0]
-        inv = 1.0 / max(m, _TINY64)
-        mx, my = moments[j, 1] * inv, moments[j, 2] * inv
-        sxx = max(moments[j, 3] * inv - mx * mx, 0.0) + reg_covar
-        syy = max(moments[j, 5] * inv - my * my, 0.0) + reg_covar
-        limit = math.sqrt(sxx * syy) * _PD_MARGIN
-        sxy = min(max(moments[j, 4] * inv - mx * my, -limit), limit)
+        row = resp[j]
+        m = sx = sy = sxx = sxy = syy = 0.0  # Σr·[1, x, y, x², xy, y²]
+        for n in range(num_points):
+            r = row[n]
+            if r != 0.0:
+                px, py = xs[n], ys[n]
+                rx, ry = r * px, r * py
+                m += r
+                sx += rx
+                sy += ry
+                sxx += rx * px
+                sxy += rx * py
+                syy += ry * py
         mass[j] = m
+        params[j, 1], params[j, 2], params[j, 3] = sx, sy, sxx
+        params[j, 4], params[j, 5] = sxy, syy
+        total += m
+    for j in range(num_components):
+        m = mass[j]
+        inv = 1.0 / max(m, _TINY64)
+        mx, my = params[j, 1] * inv, params[j, 2] * inv
+        sxx = max(params[j, 3] * inv - mx * mx, 0.0) + reg_covar
+        syy = max(params[j, 5] * inv - my * my, 0.0) + reg_covar
+        limit = math.sqrt(sxx * syy) * _PD_MARGIN
+        sxy = min(max(params[j, 4] * inv - mx * my, -limit), limit)
         params[j, 0] = m / max(total, _TINY64)
         params[j, 1] = mx
         params[j, 2] = my
@@ -498,67 +499,108 @@ def _m_step(
         params[j, 5] = syy
 
 
+# exp(s) for s <= 0 in `_e_step`: s = k ln2 + r with k an integer and |r| <= ln2 / 2,
+# exp(r) from its Taylor series to degree 13 (relative error below 1e-17 on that
+# range), 2^k built from its exponent bits. Plain arithmetic, so the loop vectorises
+# (libm's exp would be one call per number).
+_LOG2E = 1.4426950408889634
+_LN2_HI = 6.93147180369123816490e-01  # ln 2 split so that k · _LN2_HI is exact
+_LN2_LO = 1.90821492927058770002e-10
+_ROUNDER = 6755399441055744.0  # 1.5 · 2^52: (t + it) - it rounds t to an integer
+_EXP_FLOOR = -700.0  # shifts below the cut are zeroed; this keeps 2^k a normal number
+
+
+@njit(cache=True, inline="always")
+def _exp_reduced(r: float) -> float:
+    """exp(r) for |r| <= ln2 / 2 (Horner form of the degree-13 Taylor polynomial)."""
+    p = 1.0 / 6227020800.0
+    p = p * r + 1.0 / 479001600.0
+    p = p * r + 1.0 / 39916800.0
+    p = p * r + 1.0 / 3628800.0
+    p = p * r + 1.0 / 362880.0
+    p = p * r + 1.0 / 40320.0
+    p = p * r + 1.0 / 5040.0
+    p = p * r + 1.0 / 720.0
+    p = p * r + 1.0 / 120.0
+    p = p * r + 1.0 / 24.0
+    p = p * r + 1.0 / 6.0
+    p = p * r + 0.5
+    p = p * r + 1.0
+    return p * r + 1.0
+
+
 @njit(**_OPTIONS)
 def _e_step(
-    x: np.ndarray,
+    xs: np.ndarray,
+    ys: np.ndarray,
     alive: np.ndarray,
     count: int,
     params: np.ndarray,
     enabled: np.ndarray,
     resp: np.ndarray,
+    scratch: np.ndarray,
+    bits: np.ndarray,
 ) -> float:
-    """`mixture._e_step` in float64: (N, K) responsibilities (0 for dead points and
-    disabled components); returns the mean log-likelihood per alive point."""
-    num_points, num_components = resp.shape
-    precision = np.empty((num_components, 3))  # pxx, pxy, pyy
-    log_norm = np.empty(num_components)
+    """`mixture._e_step` in float64: (K, N) responsibilities (0 for dead points and
+    disabled components); returns the mean log-likelihood per alive point.
+
+    Component by component over all points, so each loop runs over contiguous arrays
+    and vectorises. scratch (2, N) float64 and bits (N,) int64 are work arrays.
+    """
+    num_components, num_points = resp.shape
+    peak, scale = scratch[0], scratch[1]
+    for n in range(num_points):
+        peak[n] = -np.inf
+        scale[n] = 0.0
     for j in range(num_components):
+        if not enabled[j]:
+            continue
+        row = resp[j]
         a, b, c = params[j, 3], params[j, 4], params[j, 5]
         det = max(a * c - b * b, _TINY64)
-        precision[j, 0], precision[j, 1], precision[j, 2] = c / det, b / det, a / det
-        log_w = math.log(max(params[j, 0], _TINY64))
-        log_norm[j] = log_w - 0.5 * math.log(det) - _LOG_2PI
-    log_prob = np.empty(num_components)
+        pxx, pxy, pyy = c / det, b / det, a / det
+        log_norm = math.log(max(params[j, 0], _TINY64)) - 0.5 * math.log(det) - _LOG_2PI
+        mx, my = params[j, 1], params[j, 2]
+        for n in range(num_points):
+            dx, dy = xs[n] - mx, ys[n] - my
+            log_prob = log_norm - 0.5 * (pxx * dx * dx - 2.0 * pxy * dx * dy + pyy * dy * dy)
+            row[n] = log_prob
+            peak[n] = max(peak[n], log_prob)
+    two_k = bits.view(np.float64)
+    for j in range(num_components):
+        row = resp[j]
+        if not enabled[j]:
+            row[:] = 0.0
+            continue
+        for n in range(num_points):  # exp(log p - peak), zero at or below the cut
+            shifted = max(row[n] - peak[n], _EXP_FLOOR)
+            k = (shifted * _LOG2E + _ROUNDER) - _ROUNDER
+            r = (shifted - k * _LN2_HI) - k * _LN2_LO
+            row[n] = _exp_reduced(r) if shifted > _EXP_CUT else 0.0
+            bits[n] = (np.int64(k) + 1023) << 52  # the float64 2^k
+        for n in range(num_points):
+            value = row[n] * two_k[n]
+            row[n] = value
+            scale[n] += value
     total_ll = 0.0
     scales = 1.0  # product of the points' scales (each in [1, K]), logged in batches
     for n in range(num_points):
-        if not alive[n]:
-            resp[n, :] = 0.0
-            continue
-        peak = -np.inf
-        for j in range(num_components):
-            if enabled[j]:
-                dx, dy = x[n, 0] - params[j, 1], x[n, 1] - params[j, 2]
-                quadratic = (
-                    precision[j, 0] * dx * dx
-                    - 2.0 * precision[j, 1] * dx * dy
-                    + precision[j, 2] * dy * dy
-                )
-                log_prob[j] = log_norm[j] - 0.5 * quadratic
-                peak = max(peak, log_prob[j])
-        if peak == -np.inf:  # no enabled component: torch's floors give these values
-            resp[n, :] = 0.0
-            total_ll += _LOWEST32
-            continue
-        scale = 0.0
-        for j in range(num_components):
-            value = 0.0
-            if enabled[j]:
-                shifted = log_prob[j] - peak
-                if shifted == 0.0:  # the peak component: exp(0) is exactly 1, skip the call
-                    value = 1.0
-                elif shifted > _EXP_CUT:
-                    value = math.exp(shifted)
-            resp[n, j] = value
-            scale += value
-        inverse = 1.0 / scale  # a multiply per component instead of a divide
-        for j in range(num_components):
-            resp[n, j] *= inverse
-        total_ll += peak
-        scales *= scale  # one log per batch of points instead of one per point
-        if scales > _SCALES_FLUSH:
-            total_ll += math.log(scales)
-            scales = 1.0
+        if alive[n]:
+            if peak[n] == -np.inf:  # no enabled component: torch's floors give these values
+                total_ll += _LOWEST32
+                continue
+            total_ll += peak[n]
+            scales *= scale[n]
+            if scales > _SCALES_FLUSH:
+                total_ll += math.log(scales)
+                scales = 1.0
+    inverse = scratch[0]  # the peaks are no longer needed
+    for n in range(num_points):  # a multiply per component instead of a divide
+        inverse[n] = 1.0 / scale[n] if alive[n] and scale[n] > 0.0 else 0.0
+    for j in range(num_components):
+        row = resp[j]
+        for n in range(num_points):
+            row[n] *= inverse[n]
     return (total_ll + math.log(scales)) / max(count, 1)
 
 
@@ -607,12 +649,13 @@ def fit_gmm_env(
             cx += points[n, 0]
             cy += points[n, 1]
     cx, cy = cx / count, cy / count
-    x = np.zeros((num_points, 2))  # float64, centred on the float64 centre
+    xs = np.zeros(num_points)  # float64, centred on the float64 centre
+    ys = np.zeros(num_points)
     for n in range(num_points):
         if alive[n]:
-            x[n, 0], x[n, 1] = points[n, 0] - cx, points[n, 1] - cy
+            xs[n], ys[n] = points[n, 0] - cx, points[n, 1] - cy
     usable = min(count, num_components)
-    resp = np.zeros((num_points, num_components))
+    resp = np.zeros((num_components, num_points))  # component-major: the E-step vectorises
     params = np.empty((num_components, 6))
     mass = np.empty(num_components)
     if start == START_PARAMETERS:
@@ -627,7 +670,7 @@ def fit_gmm_env(
             for n in range(num_points):
                 if alive[n]:
                     for j in range(num_components):
-                        resp[n, j] = init_resp[n, j]
+                        resp[j, n] = init_resp[n, j]
         else:  # k-means++ then one Lloyd pass, as `fit_gmm` calls `kmeans(max_iter=1)`
             point_u = np.empty(num_points, np.float32)
             point_uniforms(points, point_u)
@@ -640,26 +683,28 @@ def fit_gmm_env(
             _assign(x_t, alive, centroids, usable, labels, closest)
             for n in range(num_points):
                 if alive[n]:
-                    resp[n, labels[n]] = 1.0
-        _m_step(x, alive, resp, reg_covar, params, mass)
+                    resp[labels[n], n] = 1.0
+        _m_step(xs, ys, resp, reg_covar, params, mass)
     enabled = np.empty(num_components, np.bool_)
     for j in range(num_components):
         enabled[j] = j < usable and mass[j] > 0
 
+    scratch = np.empty((2, num_points))
+    bits = np.empty(num_points, np.int64)
     previous = -np.inf
     converged = False
     n_iter = 0
     for iteration in range(max_iter):
         n_iter = iteration + 1
-        mean_ll = _e_step(x, alive, count, params, enabled, resp)
-        _m_step(x, alive, resp, reg_covar, params, mass)
+        mean_ll = _e_step(xs, ys, alive, count, params, enabled, resp, scratch, bits)
+        _m_step(xs, ys, resp, reg_covar, params, mass)
         for j in range(num_components):
             enabled[j] = enabled[j] and mass[j] > _ENABLED_MASS
         if abs(mean_ll - previous) < tol:
             converged = True
             break
         previous = mean_ll
-    mean_ll = _e_step(x, alive, count, params, enabled, resp)
+    mean_ll = _e_step(xs, ys, alive, count, params, enabled, resp, scratch, bits)
 
     # canonical order: enabled components by mean x (stable), empty ones last
     order_key = np.empty(num_components)
@@ -688,8 +733,9 @@ def fit_gmm_env(
             means_out[i, 0], means_out[i, 1] = cx, cy
             cov_out[i, 0, 0], cov_out[i, 0, 1] = reg_covar, 0.0
             cov_out[i, 1, 0], cov_out[i, 1, 1] = 0.0, reg_covar
+        row = resp[j]
         for n in range(num_points):
-            r = resp[n, j]
+            r = row[n]
             resp_out[n, i] = r if r >= _TINY32 else 0.0  # no float32 subnormals
     return n_iter, mean_ll, converged
 
