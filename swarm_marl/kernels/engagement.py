@@ -3,9 +3,11 @@
 Same semantics as `swarm_marl.core.engagement` and `SwarmEngagement._finish_step` (read
 their docstrings for the rules); what differs is how contacts are found. Per
 environment, each unit's whole step lies in a disc (centre: midpoint of its start and
-end; radius: half its longest possible path). Commander discs are sorted by x, and each
-adversary disc is swept against the commanders whose x lies within reach, so the cost
-grows with N log N plus the pairs that really pass close, not with Na·Nc. Pairs whose
+end; radius: half its longest possible path). Adversaries whose disc misses the box
+around all commander discs are left out first (early in an episode, all of them); the
+commander discs are sorted by x, and each remaining adversary disc is swept against
+the commanders whose x lies within reach, so the cost grows with N log N plus the pairs
+that really pass close, not with Na·Nc. Pairs whose
 discs overlap go through the same conservative straight-line test as the torch code
 and then the exact closest approach on each substep chord, which alone decides a
 contact. Contacts are then ordered by (substep, adversary, commander), as in torch,
@@ -98,26 +100,49 @@ def find_contacts_env(ax, ay, a_speed, a_dev, a_alive, cx, cy, c_speed, c_dev, c
     c_mid_y = np.empty(n_alive)
     c_radius = np.empty(n_alive)
     widest = 0.0
+    # the box around every commander disc
+    low_x = low_y = np.inf
+    high_x = high_y = -np.inf
     for j in range(n_alive):
         c = c_index[j]
         c_mid_x[j] = 0.5 * (cx[0, c] + cx[steps, c])
         c_mid_y[j] = 0.5 * (cy[0, c] + cy[steps, c])
         c_radius[j] = c_speed[c] * half_length
         widest = max(widest, c_radius[j])
-    order = np.argsort(c_mid_x)
-    sorted_x = c_mid_x[order]
-
+        low_x, high_x = min(low_x, c_mid_x[j] - c_radius[j]), max(high_x, c_mid_x[j] + c_radius[j])
+        low_y, high_y = min(low_y, c_mid_y[j] - c_radius[j]), max(high_y, c_mid_y[j] + c_radius[j])
+    impact_sq = impact * impact
+    slack = 1e-3  # metres: keeps the conservative tests conservative under rounding
+    # Adversaries whose disc (grown by the impact distance) meets that box: only they
+    # can pass the disc test below, so the others are left out before sorting.
+    candidates = np.empty(na, dtype=np.int64)
+    n_candidates = 0
+    for a in range(na):
+        if not a_alive[a] or n_alive == 0:
+            continue
+        a_mid_x = 0.5 * (ax[0, a] + ax[steps, a])
+        a_mid_y = 0.5 * (ay[0, a] + ay[steps, a])
+        grown = a_speed[a] * half_length + impact + slack
+        if (
+            a_mid_x + grown >= low_x
+            and a_mid_x - grown <= high_x
+            and a_mid_y + grown >= low_y
+            and a_mid_y - grown <= high_y
+        ):
+            candidates[n_candidates] = a
+            n_candidates += 1
     capacity = 64
     sub = np.empty(capacity, dtype=np.int64)
     adv = np.empty(capacity, dtype=np.int64)
     com = np.empty(capacity, dtype=np.int64)
     dist = np.empty(capacity)
     found = 0
-    impact_sq = impact * impact
-    slack = 1e-3  # metres: keeps the conservative tests conservative under rounding
-    for a in range(na):
-        if not a_alive[a] or n_alive == 0:
-            continue
+    if n_candidates == 0:
+        return sub[:0], adv[:0], com[:0], dist[:0]
+    order = np.argsort(c_mid_x)
+    sorted_x = c_mid_x[order]
+    for i in range(n_candidates):
+        a = candidates[i]
         a_mid_x = 0.5 * (ax[0, a] + ax[steps, a])
         a_mid_y = 0.5 * (ay[0, a] + ay[steps, a])
         a_radius = a_speed[a] * half_length
