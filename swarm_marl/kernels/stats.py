@@ -175,25 +175,36 @@ def _assign(
     """Nearest of the first k float64 centroids (ties to the lower index) for each alive
     point: labels (N,), squared distances (N,) (0 for dead points); returns their sum."""
     num_points, dim = x.shape
+    # centroid by centroid over all points (loops that vectorise), each point keeping
+    # the first strictly nearer one: the same labels and sums as point by point
+    for n in range(num_points):
+        closest[n] = np.inf
+        labels[n] = 0
+    for j in range(k):
+        if dim == 2:
+            cx, cy = centroids[j, 0], centroids[j, 1]
+            for n in range(num_points):
+                dx, dy = np.float64(x[n, 0]) - cx, np.float64(x[n, 1]) - cy
+                total = dx * dx + dy * dy
+                nearer = total < closest[n]
+                closest[n] = total if nearer else closest[n]
+                labels[n] = j if nearer else labels[n]
+        else:
+            for n in range(num_points):
+                total = 0.0
+                for d in range(dim):
+                    delta = np.float64(x[n, d]) - centroids[j, d]
+                    total += delta * delta
+                if total < closest[n]:
+                    closest[n] = total
+                    labels[n] = j
     inertia = 0.0
     for n in range(num_points):
-        if not alive[n]:
+        if alive[n]:
+            inertia += closest[n]
+        else:
             labels[n] = 0
             closest[n] = 0.0
-            continue
-        best = np.inf
-        label = 0
-        for j in range(k):
-            total = 0.0
-            for d in range(dim):
-                delta = np.float64(x[n, d]) - centroids[j, d]
-                total += delta * delta
-            if total < best:
-                best = total
-                label = j
-        labels[n] = label
-        closest[n] = best
-        inertia += best
     return inertia
 
 
