@@ -5,7 +5,8 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -281,6 +282,8 @@ class EnvBenchRow:
     steps: int
     seconds: float
     memory_mib: float = 0.0
+    torch_threads: int = 0
+    """torch's intra-op threads while measuring (0: not set by the benchmark)."""
 
     @property
     def env_steps_per_second(self) -> float:
@@ -348,14 +351,40 @@ PETTINGZOO_CASES = {
 }
 
 
+def default_torch_threads(backend: str) -> int:
+    """torch's intra-op threads for the env rows of `backend`: one beside the numba
+    kernels (on a 2-core machine a second torch thread spins while the kernels' threads
+    run: 23.4k against 20.7k env-steps/s at B = 1024, measured), all for torch."""
+    return 1 if backend == "numba" else torch.get_num_threads()
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run the body with torch's intra-op thread count at `count`, then restore it."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def benchmark_torchrl(
     scenario: str = "paper_s1",
     sizes: Sequence[int] = (1, 64, 256, 1024, 4096),
     steps: int = 0,
     actions: str = "random",
     backend: str = "numba",
+    threads: int | None = None,
 ) -> list[EnvBenchRow]:
-    """Native TorchRL env: env-steps/s of `step_and_maybe_reset` (see `BenchActions`)."""
+    """Native TorchRL env: env-steps/s of `step_and_maybe_reset` (see `BenchActions`),
+    with torch on `threads` intra-op threads (default: `default_torch_threads`)."""
+    threads = default_torch_threads(backend) if threads is None else threads
+    with torch_threads(threads):
+        return _torchrl_rows(scenario, sizes, steps, actions, backend, threads)
+
+
+def _torchrl_rows(scenario, sizes, steps, actions, backend, threads) -> list[EnvBenchRow]:
     from swarm_marl.envs.torchrl_env import make_torchrl_env
 
     rows = []
@@ -372,7 +401,8 @@ def benchmark_torchrl(
             _, td = env.step_and_maybe_reset(td)
             if index >= 2:
                 seconds += time.perf_counter() - start
-        rows.append(EnvBenchRow(backend, num_envs, count, seconds, max(_rss_mib() - before, 0.0)))
+        memory = max(_rss_mib() - before, 0.0)
+        rows.append(EnvBenchRow(backend, num_envs, count, seconds, memory, threads))
         del env, td
     return rows
 

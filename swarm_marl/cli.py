@@ -648,21 +648,30 @@ def _bench_env(args: argparse.Namespace) -> None:
     table = Table(
         title=f"native TorchRL env on {args.scenario}: full decision step, {args.actions} actions"
     )
-    for column in ("backend", "B", "env-steps/s", "ms/step", "memory MiB"):
+    for column in ("backend", "torch threads", "B", "env-steps/s", "ms/step", "memory MiB"):
         table.add_column(column, justify="left" if column == "backend" else "right")
     for backend in args.backends:
         for row in benchmark_torchrl(
-            args.scenario, args.env_sizes, actions=args.actions, backend=backend
+            args.scenario,
+            args.env_sizes,
+            actions=args.actions,
+            backend=backend,
+            threads=args.torch_threads,
         ):
             table.add_row(
                 row.name,
+                str(row.torch_threads),
                 str(row.num_envs),
                 f"{row.env_steps_per_second:,.0f}",
                 f"{1e3 * row.seconds / row.steps:.2f}",
                 f"{row.memory_mib:.0f}",
             )
     console.print(table)
-    console.print("memory: growth of the process's resident set while building and running.")
+    console.print(
+        "memory: growth of the process's resident set while building and running. torch "
+        "threads: torch's intra-op threads during the rows (default 1 beside the numba "
+        "kernels, whose own threads use the cores; --torch-threads N to choose)."
+    )
 
 
 def _bench_compile(args: argparse.Namespace) -> None:
@@ -857,6 +866,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--sizes", type=positive_int, nargs="+", default=[1, 64, 1024])
     bench.add_argument("--steps", type=positive_int, default=None, help="measured steps per size")
+    bench.add_argument(
+        "--torch-threads",
+        type=positive_int,
+        default=None,
+        help="torch intra-op threads during the TorchRL env rows (default: 1 for numba, "
+        "all for torch)",
+    )
     bench.add_argument(
         "--worst-case", action="store_true", help="also time swarms that overlap for the whole run"
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+import torch
 
 from swarm_marl.bench import benchmark_scale, scale_family
 from swarm_marl.cli import main
@@ -55,3 +56,14 @@ def test_bench_scale_command_prints_the_table(capsys):
     assert main([*argv, "--steps", "1", "--backends", "numba"]) == 0
     out = capsys.readouterr().out
     assert "engine cost per swarm size" in out and "paper_s2" in out and "µs/unit-step" in out
+
+
+def test_torchrl_rows_run_with_the_stated_torch_threads_and_restore_them():
+    from swarm_marl.bench import benchmark_torchrl, default_torch_threads
+
+    before = torch.get_num_threads()
+    (row,) = benchmark_torchrl(sizes=[2], steps=1, backend="numba")
+    assert row.torch_threads == default_torch_threads("numba") == 1
+    (row,) = benchmark_torchrl(sizes=[2], steps=1, backend="torch", threads=1)
+    assert row.torch_threads == 1 and row.env_steps_per_second > 0
+    assert torch.get_num_threads() == before
