@@ -1,11 +1,15 @@
 """ObservationEncoder: mixture means doubled, covariances as scaled signed roots."""
 
+from pathlib import Path
+
 import pytest
 import torch
 
 from swarm_marl.config import load_scenario
 from swarm_marl.networks import ObservationEncoder
 from swarm_marl.observation import observation_size
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 @pytest.mark.parametrize("k", [1, 3, 5], ids=lambda k: f"K={k}")
@@ -76,3 +80,21 @@ def test_critic_layer_norm_comes_from_the_agent_config():
     assert sum(isinstance(m, nn.LayerNorm) for m in make_critic(agent, cfg).modules()) == 2
     with pytest.raises(ValueError, match="critic_layer_norm"):
         AgentConfig.model_validate({"network": {"critic_layer_norm": "sometimes"}})
+
+
+@pytest.mark.parametrize(
+    "preset", sorted(path.stem for path in (REPO / "agents").glob("*.yaml")), ids=str
+)
+def test_every_agent_preset_builds_its_actor_and_critics(preset):
+    from torch import nn
+
+    from swarm_marl.train.builders import make_actor, make_critic
+    from swarm_marl.train.config import load_run_config
+
+    config = load_run_config("quick", preset, [])
+    scenario = load_scenario("paper_s1")
+    actor, critic = make_actor(config.agent, scenario), make_critic(config.agent, scenario)
+    norms = sum(isinstance(m, nn.LayerNorm) for m in critic.modules())
+    expected = 1 + len(config.agent.network.hidden) if config.agent.network.critic_layer_norm else 0
+    assert norms == expected
+    assert not any(isinstance(m, nn.LayerNorm) for m in actor.modules())
