@@ -256,17 +256,23 @@ def seed_curves(run_dirs: list[Path], key: str = "eval/return") -> tuple[list, l
 
 
 def plot_seed_curves(
-    groups: dict[str, list[Path]], out: Path, levels: dict[str, float] | None = None
+    groups: dict[str, list[Path]],
+    out: Path,
+    levels: dict[str, float] | None = None,
+    key: str = "eval/return",
+    ylabel: str = "evaluation return",
 ) -> Path | None:
-    """Evaluation return over frames for groups of runs (seeds): mean line, min-max band;
-    `levels` adds horizontal reference lines (e.g. the heuristic and random commanders)."""
+    """A metric (`key`, default the evaluation return) over frames for groups of runs
+    (seeds): mean line, min-max band; `levels` adds horizontal reference lines (e.g. the
+    heuristic and random commanders)."""
     figure, ax = _new_axes()
     drawn = False
     for label, runs in groups.items():
-        frames, mean, low, high = seed_curves(runs)
+        frames, mean, low, high = seed_curves(runs, key)
         if not frames:
             continue
-        (line,) = ax.plot(frames, mean, "o-", lw=2, ms=3, label=f"{label} (mean of {len(runs)})")
+        style = "o-" if len(frames) <= 100 else "-"  # markers only where they can be seen
+        (line,) = ax.plot(frames, mean, style, lw=2, ms=3, label=f"{label} (mean of {len(runs)})")
         ax.fill_between(frames, low, high, color=line.get_color(), alpha=0.2, lw=0)
         drawn = True
     if not drawn:
@@ -274,7 +280,7 @@ def plot_seed_curves(
     for name, level in (levels or {}).items():
         colour, style = BASELINE_STYLES.get(name, ("#000000", "-."))
         ax.axhline(level, color=colour, ls=style, lw=1.5, label=f"{name} commander (final stage)")
-    return _finish_and_save(figure, ax, "evaluation return (band: min-max over seeds)", out)
+    return _finish_and_save(figure, ax, f"{ylabel} (band: min-max over seeds)", out)
 
 
 __all__ = [

@@ -199,11 +199,18 @@ def test_seed_curves_average_the_frames_every_run_evaluated(tmp_path):
         folder = tmp_path / f"seed{index}"
         folder.mkdir()
         lines = ["frames,key,value"] + [f"{f},eval/return,{v}" for f, v in rows]
+        lines += [f"{f},loss/qvalue,{v / 10}" for f, v in rows]
         (folder / "metrics.csv").write_text("\n".join(lines) + "\n")
         runs.append(folder)
     assert seed_curves(runs) == ([0, 10], [2.0, 4.0], [1.0, 3.0], [3.0, 5.0])
+    assert seed_curves(runs, "loss/qvalue") == ([0, 10], [0.2, 0.4], [0.1, 0.3], [0.3, 0.5])
     out = plot_seed_curves({"td3": runs}, tmp_path / "curves.png", {"heuristic": 4.5})
     assert out is not None and (tmp_path / "curves.png").read_bytes()[:4] == b"\x89PNG"
+    out = plot_seed_curves(
+        {"td3": runs}, tmp_path / "loss.png", key="loss/qvalue", ylabel="TD loss"
+    )
+    assert out is not None and (tmp_path / "loss.png").read_bytes()[:4] == b"\x89PNG"
+    assert plot_seed_curves({"td3": runs}, tmp_path / "none.png", key="no/such/metric") is None
 
 
 def test_the_same_config_and_seed_give_the_same_metrics(tmp_path):
