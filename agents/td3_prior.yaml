@@ -2,9 +2,10 @@
 # Heuristic transitions fill a buffer of their own (16k frames per stage), the actor is
 # cloned from them and the critics evaluate that clone before the first online batch
 # (2,000 updates), every update batch is half online, half heuristic, and the actor's
-# loss keeps a cloning term (TD3+BC with alpha 0.5). Chosen by ablation (README).
-description: TD3, small network, heuristic prior data (warm start, symmetric replay, TD3+BC 0.5).
-network: {features: 256, hidden: [256, 128]}
+# loss keeps a cloning term (TD3+BC with alpha 0.5); the critics are layer-normalised.
+# Chosen by ablation (README).
+description: TD3, small network, LayerNorm critics, heuristic prior data (warm start, symmetric replay, TD3+BC 0.5).
+network: {features: 256, hidden: [256, 128], critic_layer_norm: true}
 optim: {actor_lr: 0.0001, critic_lr: 0.001}
 loss: {gamma: 0.98, tau: 0.01, policy_noise: 0.2, noise_clip: 0.5, policy_delay: 2}
 exploration: {sigma_init: 0.5, sigma_end: 0.05, annealing_frames: 30000}
