@@ -58,6 +58,9 @@ class LossConfig(Section):
     """Actor (and target) updates once per this many critic updates."""
     reward_scale: PositiveFloat = 0.1
     """Rewards are multiplied by this before storage (keeps Q and its gradients moderate)."""
+    n_step: PositiveInt = 1
+    """Critic targets from n-step returns (1: TD3's one-step targets); see
+    `swarm_marl.train.transitions`."""
 
 
 class ExplorationConfig(Section):

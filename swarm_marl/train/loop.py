@@ -54,6 +54,7 @@ from swarm_marl.train.policy import PolicyAgent
 from swarm_marl.train.prior import behaviour_cloning_loss, collect_prior
 from swarm_marl.train.run_folder import RunFolder
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
+from swarm_marl.train.transitions import replay_rows
 
 PRIOR_SEED_OFFSET = 1_000_003  # prior episodes apart from the training environments' seeds
 
@@ -365,9 +366,16 @@ class TrainingRun:
         """Store, update, log, evaluate, promote, save; True when the stage changed."""
         agent, cfg = self.agent, self.config.curriculum
         self.frames += batch.numel()
-        stored = batch.reshape(-1).clone()
-        stored["next", *self.reward_key] *= agent.loss.reward_scale
-        self.learner.replay.extend(stored)
+        self.learner.replay.extend(
+            replay_rows(
+                batch,
+                self.reward_key,
+                builders.side_keys(self.config.side)["done"],
+                agent.loss.reward_scale,
+                agent.loss.n_step,
+                agent.loss.gamma,
+            )
+        )
         self.learner.exploration.step(batch.numel())
         tick = time.perf_counter()
         losses: dict[str, float] = {}
@@ -426,6 +434,8 @@ class TrainingRun:
             seed=seed,
             source=cfg.source,
             side=self.config.side,
+            n_step=self.agent.loss.n_step,
+            gamma=self.agent.loss.gamma,
         )
         self.learner.set_prior(prior)
         self.learner.prior_stage = stage

@@ -21,6 +21,7 @@ from torchrl.envs import EnvBase
 from swarm_marl.config import ScenarioConfig
 from swarm_marl.observation import observation_size
 from swarm_marl.train.builders import side_keys
+from swarm_marl.train.transitions import replay_rows
 
 
 class HeuristicPolicy(TensorDictModuleBase):
@@ -84,9 +85,11 @@ def collect_prior(
     seed: int = 0,
     source: str = "heuristic",
     side: str = "commander",
+    n_step: int = 1,
+    gamma: float = 1.0,
 ) -> TensorDictBase:
-    """`frames` transitions of the prior `source` in `env`, flattened, rewards scaled like
-    online data."""
+    """`frames` transitions of the prior `source` in `env`, as replay rows like online data
+    (rewards scaled, `n_step` returns)."""
     frames = -(-frames // frames_per_batch) * frames_per_batch
     collector = Collector(
         env,
@@ -95,13 +98,13 @@ def collect_prior(
         total_frames=frames,
         auto_register_policy_transforms=False,
     )
-    reward_key = ("next", *side_keys(side)["reward"])
+    keys = side_keys(side)
     batches = []
     try:
         for batch in collector:
-            stored = batch.reshape(-1).clone()
-            stored[reward_key] *= reward_scale
-            batches.append(stored)
+            batches.append(
+                replay_rows(batch, keys["reward"], keys["done"], reward_scale, n_step, gamma)
+            )
     finally:
         collector.shutdown()
     return torch.cat(batches, 0)
