@@ -44,6 +44,9 @@ def n_step_rows(
     gamma: float,
 ) -> TensorDictBase:
     """The n-step rows of `batch` ([..., T]), same shape, see the module docstring."""
+    names = batch.names if batch.ndim else []
+    if names and names[-1] not in (None, "time"):
+        raise ValueError(f"n-step rows need time as the last batch dimension, got {names}")
     flat = batch.reshape(-1, batch.shape[-1])
     envs, steps = flat.shape
     reward = flat.get(("next", *reward_key)) * reward_scale
