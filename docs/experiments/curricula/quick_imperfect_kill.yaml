@@ -1,0 +1,15 @@
+# Issue 15: training on imperfect_kill: the README's `quick` curriculum (easy stage, then one
+# scenario, 64,000 frames) with `imperfect_kill` in place of paper_s1. Train with
+#   swarm-marl train docs/experiments/curricula/quick_imperfect_kill.yaml --agent td3_small
+# (NUMBA_NUM_THREADS=1 on a 2-core machine, see docs/scenarios.md).
+description: Quick curriculum, easy stage then imperfect_kill (docs/scenarios.md).
+total_frames: 64000
+eval_every_frames: 8000
+eval_episodes: 16
+stages:
+  - name: easy
+    scenarios: {paper_easy: 1.0}
+    promotion: {metric: elimination_rate, threshold: 0.95, hold: 1, frames: 8000}
+  - name: imperfect_kill
+    scenarios: {imperfect_kill: 1.0}
+    promotion: {frames: 64000}
