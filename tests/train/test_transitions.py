@@ -89,10 +89,7 @@ def test_td3_target_bootstraps_with_gamma_to_the_number_of_steps():
     )
     stage = config.curriculum.stages[0]
     env = builders.make_env(stage, 4)
-    scenario = builders.stage_scenario_config(stage)
-    actor = builders.make_actor(config.agent, scenario)
-    critic = builders.make_critic(config.agent, scenario)
-    loss, _ = builders.make_loss(config.agent, actor, critic, env)
+    loss = train_loop.Learner.build(config, env).loss
     rows = env.rollout(3, break_when_any_done=False).reshape(-1)
     rows["next", "commander", "terminated"] = torch.zeros_like(rows["next", "commander", "done"])
     rows["next", "commander", "state_action_value"] = torch.ones_like(rows["next", *REWARD])
