@@ -143,17 +143,21 @@ def payoff_heatmap(
 
 
 def nash_plot(history: History, out_path: str | Path, *, title: str | None = None) -> Path:
-    """Meta-strategy mixture per role over generations, as stacked areas (one panel each)."""
+    """Meta-strategy mixture per role, one stacked bar per generation (one panel per role).
+
+    Bars, not areas: a mixture exists only at the generations where it was solved."""
     series = _series(history)
     figure = Figure(figsize=(7.0, 2.6 * len(series)), layout="constrained")
     panels = figure.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
     generations = np.arange(len(history))
     for axes, (role, (names, weights)) in zip(panels, series.items(), strict=True):
         weights = np.nan_to_num(weights, nan=0.0)
-        if names:
-            axes.stackplot(generations, weights.T, labels=names, alpha=0.9)
+        bottom = np.zeros(len(generations))
+        for name, column in zip(names, weights.T, strict=True):
+            axes.bar(generations, column, bottom=bottom, width=0.8, label=name, alpha=0.9)
+            bottom += column
         axes.set_ylim(0.0, 1.0)
-        axes.set_xlim(generations[0], max(generations[-1], 1))
+        axes.set_xlim(generations[0] - 0.5, max(generations[-1], 1) + 0.5)
         axes.set_ylabel(f"{role} mixture")
         if 0 < len(names) <= LEGEND_MAX_ENTRIES:
             axes.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7, frameon=False)
