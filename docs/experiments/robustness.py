@@ -17,7 +17,9 @@ return, so the commander that the same attacker budget holds higher is the less
 exploitable one *for that budget*. The report gives each commander's return against its
 best responses (mean over seeds, with a hierarchical bootstrap 95% interval: seeds, then
 episodes) and the difference between each later commander and the first, with its
-interval.
+interval; the same for the strongest of the fresh attackers (the lowest return over
+seeds, the budget's worst case; interval: episodes resampled within each seed); and each
+commander minus the heuristic against every scripted strategy (paired by episode).
 """
 
 from __future__ import annotations
@@ -88,6 +90,18 @@ def hierarchical_bootstrap(scores: list[np.ndarray], draws: int, rng) -> np.ndar
     return runs[pick_run[..., None], pick_episode].mean(axis=(1, 2))
 
 
+def worst_case_bootstrap(scores: list[np.ndarray], draws: int, rng) -> np.ndarray:
+    """The lowest seed mean of `draws` resamples of episodes within each (fixed) seed."""
+    runs = np.stack(scores)  # (R, E)
+    r, e = runs.shape
+    pick_episode = rng.integers(0, e, size=(draws, r, e))
+    return runs[np.arange(r)[None, :, None], pick_episode].mean(axis=2).min(axis=1)
+
+
+def interval(values: np.ndarray) -> list[float]:
+    return [float(np.quantile(values, 0.025)), float(np.quantile(values, 0.975))]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--commander", action="append", required=True, help="LABEL=POLICY")
@@ -106,11 +120,14 @@ def main() -> None:
     report: dict = {"frames": args.frames, "seeds": args.seeds, "overrides": args.sets}
     report["episodes"], report["commanders"] = args.episodes, {}
     held: dict[str, list[np.ndarray]] = {}
+    scripted: dict[tuple[str, str], np.ndarray] = {}  # per-episode returns
     for label, path in commanders.items():
         agent, _ = load_policy(path)
         rows = {}
         for name in available_strategies():
-            rows[f"scripted:{name}"] = returns(agent, f"scripted:{name}", **play)[1]
+            scripted[label, name], rows[f"scripted:{name}"] = returns(
+                agent, f"scripted:{name}", **play
+            )
         held[label] = []
         for seed in args.seeds:
             folder = train_best_response(
@@ -121,21 +138,35 @@ def main() -> None:
             rows[f"best_response:{seed}"] = summary
         rng = np.random.default_rng(0)
         means = hierarchical_bootstrap(held[label], 10_000, rng)
+        seed_means = [float(s.mean()) for s in held[label]]
+        worst = int(np.argmin(seed_means))
         report["commanders"][label] = {
             "policy": path,
             "rows": rows,
-            "vs_best_responses": {
-                "mean": float(np.mean([s.mean() for s in held[label]])),
-                "ci95": [float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))],
+            "vs_best_responses": {"mean": float(np.mean(seed_means)), "ci95": interval(means)},
+            # the strongest fresh attacker: its return is the budget's worst case
+            "vs_strongest_best_response": {
+                "seed": args.seeds[worst],
+                "return": seed_means[worst],
+                "ci95": interval(worst_case_bootstrap(held[label], 10_000, rng)),
             },
             "worst_scripted": min(
                 (v["return"], k) for k, v in rows.items() if k.startswith("scripted")
             ),
         }
-    heuristic = {
-        f"scripted:{name}": returns(HeuristicCommander(seed=0), f"scripted:{name}", **play)[1]
-        for name in available_strategies()
-    }
+    heuristic = {}
+    for name in available_strategies():
+        scores, heuristic[f"scripted:{name}"] = returns(
+            HeuristicCommander(seed=0), f"scripted:{name}", **play
+        )
+        rng = np.random.default_rng(2)
+        pick = rng.integers(0, len(scores), size=(10_000, len(scores)))
+        for label in commanders:  # paired by episode: the same seeds and attackers
+            gap = scripted[label, name] - scores
+            report["commanders"][label]["rows"][f"scripted:{name}"]["minus_heuristic"] = {
+                "mean": float(gap.mean()),
+                "ci95": interval(gap[pick].mean(axis=1)),
+            }
     report["heuristic"] = heuristic
     labels = list(commanders)
     report["differences"] = {}
@@ -144,11 +175,17 @@ def main() -> None:
         a = hierarchical_bootstrap(held[later], 10_000, rng)
         b = hierarchical_bootstrap(held[labels[0]], 10_000, rng)
         diff = a - b
+        worst = worst_case_bootstrap(held[later], 10_000, rng) - worst_case_bootstrap(
+            held[labels[0]], 10_000, rng
+        )
+        first, own = report["commanders"][labels[0]], report["commanders"][later]
         report["differences"][f"{later} - {labels[0]}"] = {
             "of": "return against own best responses",
-            "mean": float(np.mean([s.mean() for s in held[later]]))
-            - float(np.mean([s.mean() for s in held[labels[0]]])),
-            "ci95": [float(np.quantile(diff, 0.025)), float(np.quantile(diff, 0.975))],
+            "mean": own["vs_best_responses"]["mean"] - first["vs_best_responses"]["mean"],
+            "ci95": interval(diff),
+            "strongest": own["vs_strongest_best_response"]["return"]
+            - first["vs_strongest_best_response"]["return"],
+            "strongest_ci95": interval(worst),
         }
     args.out.mkdir(parents=True, exist_ok=True)
     text = json.dumps(report, indent=2)
