@@ -1,11 +1,14 @@
 # PSRO self-play on paper_s1: the commander and the attacker swarm take turns training
 # TD3 best responses against the meta-game's Nash mixture of the other side's pool; the
-# six scripted strategies stay in the attacker pool as fixed anchors.
+# six scripted strategies stay in the attacker pool as fixed anchors (half of a commander
+# best response's opponents).
 # Attackers driven off the map count as repelled (reward.exited=1.0): under the paper's
 # reward an exit is worth nothing, and fleeing off the map was the learned attackers'
-# best answer. Commander best responses start from the heuristic commander's data
-# (behaviour-cloning warm start, prior data in replay, TD3+BC at alpha 0.5: the td3_prior
-# recipe). These are the settings of the README's run (about 35 minutes on 2 cores).
+# best answer. Commander best responses use the main job's recipe (heuristic prior data:
+# behaviour-cloning warm start, prior data in replay, TD3+BC at alpha 0.5; layer-normalised
+# critics), and every best response continues its role's previous one (br_init: latest),
+# so the final commander g006 has trained 4 x 24,000 frames. These are the settings of the
+# README's run (about 26 minutes on this 2-core machine while it ran other jobs).
 kind: selfplay
 description: PSRO on paper_s1 - Nash meta-solver, scripted anchors, alternating best responses.
 curriculum: s1_only
@@ -21,10 +24,11 @@ role_overrides:
     - agent.prior.bc_alpha=0.5
     - agent.prior.pretrain_updates=2000
     - agent.collector.init_random_frames=0
+    - agent.network.critic_layer_norm=true
 br_budget_frames: 24000
-br_init: scratch
+br_init: latest
 initial_commander: train
-generations: 5
+generations: 7
 schedule: alternate
 meta_solver: nash
 pfsp_weighting: squared
