@@ -74,3 +74,24 @@ def test_ratings_plot_writes_png(tmp_path: Path) -> None:
 def test_empty_history_is_rejected(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="empty"):
         nash_plot([], tmp_path / "nash.png")
+
+
+def test_nash_plot_stacks_one_bar_per_generation_and_member(tmp_path: Path, monkeypatch) -> None:
+    from matplotlib.axes import Axes
+
+    calls = []
+    original = Axes.bar
+
+    def spy(self, x, height, *args, **kwargs):
+        calls.append((list(x), list(height), list(kwargs["bottom"])))
+        return original(self, x, height, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "bar", spy)
+    history = [
+        {"commander": {"c0": 1.0}, "adversary": {"a0": 1.0}},
+        {"commander": {"c0": 0.25, "c1": 0.75}, "adversary": {"a0": 1.0}},
+    ]
+    nash_plot(history, tmp_path / "nash.png")
+    commander = [c for c in calls if len(c[1]) == 2][:2]
+    assert commander[0] == ([0, 1], [1.0, 0.25], [0.0, 0.0])
+    assert commander[1] == ([0, 1], [0.0, 0.75], [1.0, 0.25])  # stacked on c0
