@@ -152,6 +152,11 @@ class PriorConfig(Section):
     pretrain_lr: PositiveFloat = 1e-3
     """Learning rate of the warm start's cloning steps (an optimiser of their own; the
     actor's TD3 optimiser starts afterwards)."""
+    label_online: bool = False
+    """DAgger-style cloning (Ross et al. 2011): the source also labels every state the
+    collector visits with its own action, and the cloning term covers every row of an
+    update batch, not only the prior rows (needs `bc_alpha` > 0 and `collector.backend:
+    direct`: the heuristic reads the collected environments' engines)."""
 
     @model_validator(mode="after")
     def _known_source(self) -> PriorConfig:
@@ -176,6 +181,23 @@ class AgentConfig(Section):
     replay: ReplayConfig = ReplayConfig()
     collector: CollectorConfig = CollectorConfig()
     prior: PriorConfig = PriorConfig()
+
+    @model_validator(mode="after")
+    def _online_labels_need_a_labeller(self) -> AgentConfig:
+        prior = self.prior
+        if not prior.label_online:
+            return self
+        if prior.source == "none" or prior.bc_alpha == 0:
+            raise ValueError(
+                "agent.prior.label_online: needs a prior source ('heuristic' or "
+                "'policy:<path>') and agent.prior.bc_alpha > 0"
+            )
+        if self.collector.backend != "direct":
+            raise ValueError(
+                "agent.prior.label_online: states are labelled where they are collected, in "
+                f"this process; needs collector.backend 'direct', got {self.collector.backend!r}"
+            )
+        return self
 
 
 class PromotionConfig(Section):

@@ -51,7 +51,13 @@ from swarm_marl.train.metrics import (
     read_metrics,
 )
 from swarm_marl.train.policy import PolicyAgent
-from swarm_marl.train.prior import behaviour_cloning_loss, collect_prior
+from swarm_marl.train.prior import (
+    TeacherLabels,
+    behaviour_cloning_loss,
+    collect_prior,
+    prior_policy,
+    teacher_key,
+)
 from swarm_marl.train.run_folder import RunFolder
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
 from swarm_marl.train.transitions import replay_rows
@@ -136,13 +142,18 @@ class Learner:
         self._prior_keys = list(prior.keys(include_nested=True, leaves_only=True))
 
     def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, float]]:
-        """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows)."""
+        """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows, or
+        on every row when online states are labelled)."""
         actor_loss, _ = self.loss.actor_loss(sample)
         alpha = agent.prior.bc_alpha
         if self.prior is None or alpha == 0:
             return actor_loss, {"loss/actor": actor_loss.item()}
-        from_prior = builders.prior_batch_size(agent)
-        bc = behaviour_cloning_loss(self.actor, sample[sample.shape[0] - from_prior :], self.side)
+        if agent.prior.label_online:  # every row carries the reference's action
+            bc = behaviour_cloning_loss(self.actor, sample, self.side, teacher_key(self.side))
+        else:
+            from_prior = builders.prior_batch_size(agent)
+            rows = sample[sample.shape[0] - from_prior :]
+            bc = behaviour_cloning_loss(self.actor, rows, self.side)
         scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
         return scale * actor_loss + bc, {"loss/actor": actor_loss.item(), "loss/bc": bc.item()}
 
@@ -436,6 +447,7 @@ class TrainingRun:
             side=self.config.side,
             n_step=self.agent.loss.n_step,
             gamma=self.agent.loss.gamma,
+            labelled=cfg.label_online,
         )
         self.learner.set_prior(prior)
         self.learner.prior_stage = stage
@@ -459,7 +471,7 @@ class TrainingRun:
         collector = builders.make_collector(
             agent,
             self.env,
-            self.policy,
+            self._collection_policy(),
             make_env_fn=functools.partial(
                 _worker_env,
                 self.curriculum.stage,
@@ -496,6 +508,17 @@ class TrainingRun:
         if stage_changed:
             self.env = self._make_env()
             self.returns = EpisodeReturns(self.reward_key)
+
+    def _collection_policy(self) -> TensorDictSequential:
+        """Actor plus exploration noise; with `prior.label_online`, the prior source first,
+        labelling each state of this stage's environments (`TeacherLabels`)."""
+        prior = self.agent.prior
+        if not prior.label_online:
+            return self.policy
+        seed = self.config.seed + PRIOR_SEED_OFFSET + self.curriculum.state.stage
+        teacher = prior_policy(prior.source, self.env, self.config.side, seed)
+        labels = TeacherLabels(teacher, self.config.side)
+        return TensorDictSequential(labels, self.learner.actor, self.learner.exploration)
 
     def _progress(self) -> tuple[Progress, Any]:
         progress = Progress(

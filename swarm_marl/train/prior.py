@@ -8,6 +8,9 @@ environment (same stage, same opponent) through a TorchRL `Collector`; the learn
 them in a buffer of their own, samples every update batch half from it and half from
 online data (RLPD's symmetric sampling, Ball et al. 2023) and can add a behaviour-cloning
 term towards the reference's actions to the actor loss (TD3+BC, Fujimoto & Gu 2021).
+With `label_online` the reference also labels every state the collector visits
+(`TeacherLabels`, under `teacher_key`), and the cloning term covers online rows too
+(DAgger's fix for cloning only on the reference's own states, Ross et al. 2011).
 """
 
 from __future__ import annotations
@@ -49,6 +52,30 @@ class HeuristicPolicy(TensorDictModuleBase):
         return tensordict
 
 
+def teacher_key(side: str) -> tuple[str, str]:
+    """Where `TeacherLabels` writes the reference's action for a row's state."""
+    return (side_keys(side)["action"][0], "teacher_action")
+
+
+class TeacherLabels(TensorDictModuleBase):
+    """A collector module that writes a reference policy's action for the current states
+    under `teacher_key(side)` and leaves everything else alone (the learning actor acts
+    after it)."""
+
+    def __init__(self, teacher: TensorDictModuleBase, side: str = "commander") -> None:
+        super().__init__()
+        keys = side_keys(side)
+        self.teacher, self.action_key, self.label_key = teacher, keys["action"], teacher_key(side)
+        self.in_keys = [keys["observation"]]
+        self.out_keys = [self.label_key]
+
+    @torch.no_grad()
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        labelled = self.teacher(tensordict.select(*self.in_keys).clone(False))
+        tensordict.set(self.label_key, labelled.get(self.action_key))
+        return tensordict
+
+
 def prior_policy(source: str, env: EnvBase, side: str = "commander", seed: int = 0):
     """The collector policy of a prior `source`: `heuristic` or `policy:<path>`."""
     if source == "heuristic":
@@ -87,9 +114,11 @@ def collect_prior(
     side: str = "commander",
     n_step: int = 1,
     gamma: float = 1.0,
+    labelled: bool = False,
 ) -> TensorDictBase:
     """`frames` transitions of the prior `source` in `env`, as replay rows like online data
-    (rewards scaled, `n_step` returns)."""
+    (rewards scaled, `n_step` returns); `labelled`: with the action also under
+    `teacher_key` (the rows of online data collected with `TeacherLabels`)."""
     frames = -(-frames // frames_per_batch) * frames_per_batch
     collector = Collector(
         env,
@@ -107,15 +136,28 @@ def collect_prior(
             )
     finally:
         collector.shutdown()
-    return torch.cat(batches, 0)
+    rows = torch.cat(batches, 0)
+    if labelled:
+        rows.set(teacher_key(side), rows.get(keys["action"]).clone())
+    return rows
 
 
-def behaviour_cloning_loss(actor, sample: TensorDictBase, side: str = "commander") -> torch.Tensor:
-    """Mean squared distance between the actor's action and the stored one on `sample`."""
+def behaviour_cloning_loss(
+    actor, sample: TensorDictBase, side: str = "commander", target_key=None
+) -> torch.Tensor:
+    """Mean squared distance between the actor's action and the stored one on `sample`
+    (the row's action, or the entry at `target_key`, e.g. `teacher_key(side)`)."""
     action_key = side_keys(side)["action"]
-    target = sample.get(action_key)
+    target = sample.get(action_key if target_key is None else target_key)
     predicted = actor(sample.exclude(action_key)).get(action_key)
     return (predicted - target).pow(2).mean()
 
 
-__all__ = ["HeuristicPolicy", "behaviour_cloning_loss", "collect_prior", "prior_policy"]
+__all__ = [
+    "HeuristicPolicy",
+    "TeacherLabels",
+    "behaviour_cloning_loss",
+    "collect_prior",
+    "prior_policy",
+    "teacher_key",
+]

@@ -11,7 +11,13 @@ from swarm_marl.snapshots import save_policy
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.loop import Learner
 from swarm_marl.train.metrics import read_metrics
-from swarm_marl.train.prior import HeuristicPolicy, behaviour_cloning_loss, collect_prior
+from swarm_marl.train.prior import (
+    HeuristicPolicy,
+    TeacherLabels,
+    behaviour_cloning_loss,
+    collect_prior,
+    teacher_key,
+)
 from swarm_marl.train.stopping import StopRequest
 
 ACTION = builders.side_keys("commander")["action"]
@@ -189,6 +195,80 @@ def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path
     assert "prior: 256 frames of heuristic" in out and "warm start 8 updates" in out
     series = read_metrics(folder / "metrics.csv")
     assert "pretrain/bc" in series and "loss/bc" in series
+
+
+TEACHER = teacher_key("commander")
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["agent.prior.source=none", "agent.prior.bc_alpha=0.5"], "needs a prior source"),
+        (["agent.prior.bc_alpha=0"], "bc_alpha > 0"),
+        (
+            ["agent.prior.bc_alpha=0.5", "agent.collector.backend=process"],
+            "needs collector.backend 'direct', got 'process'",
+        ),
+    ],
+)
+def test_online_labels_need_a_source_a_cloning_term_and_a_direct_collector(options, message):
+    with pytest.raises(ConfigError, match=rf"agent\.prior\.label_online.*{message}"):
+        _config("agent.prior.label_online=true", *options)
+
+
+def test_teacher_labels_write_the_heuristic_action_and_leave_the_action_alone():
+    env = _stage_env(_config())
+    td = env.reset()
+    td.set(ACTION, torch.zeros(4, 1, 21))
+    expected = HeuristicPolicy(env)(td.clone()).get(ACTION)
+    labelled = TeacherLabels(HeuristicPolicy(env))(td)
+    torch.testing.assert_close(labelled.get(TEACHER), expected)
+    assert (labelled.get(ACTION) == 0).all()
+
+
+def test_with_online_labels_the_cloning_term_covers_every_row_of_a_batch():
+    torch.manual_seed(0)
+    config = _config("agent.prior.bc_alpha=0.5", "agent.prior.label_online=true")
+    env = _stage_env(config)
+    learner = Learner.build(config, env)
+    prior = collect_prior(env, 64, 32, 0.1, labelled=True)
+    torch.testing.assert_close(prior.get(TEACHER), prior.get(ACTION))
+    online = collect_prior(_stage_env(config, seed=9), 64, 32, 0.1, labelled=True)
+    online.get(TEACHER).zero_()  # online rows: a teacher action unlike the behaviour's
+    learner.replay.extend(online)
+    learner.set_prior(prior)
+    sample = learner.sample(config.agent)
+    _, parts = learner.actor_objective(config.agent, sample)
+    expected = behaviour_cloning_loss(learner.actor, sample, "commander", TEACHER).item()
+    assert parts["loss/bc"] == pytest.approx(expected)
+    first_prior_row = sample.shape[0] - builders.prior_batch_size(config.agent)
+    prior_rows_only = behaviour_cloning_loss(learner.actor, sample[first_prior_row:]).item()
+    assert parts["loss/bc"] != pytest.approx(prior_rows_only)
+
+
+def test_a_run_with_online_labels_stores_the_heuristic_action_of_every_state(tmp_path):
+    from swarm_marl.train.checkpoint import load_replay
+
+    folder = tmp_path / "labelled"
+    options = [
+        *PRIOR,
+        "agent.prior.bc_alpha=0.5",
+        "agent.prior.label_online=true",
+        "total_frames=128",
+        "eval_every_frames=128",
+        "eval_episodes=1",
+        "agent.collector.num_envs=8",
+        "agent.collector.frames_per_batch=64",
+        "agent.collector.init_random_frames=0",
+        "agent.collector.updates_per_batch=2",
+    ]
+    sets = [arg for option in options for arg in ("--set", option)]
+    assert main(["train", "quick", "--agent", "td3_small", *sets, "--run-dir", str(folder)]) == 0
+    rows = load_replay(next(folder.glob("replay-*.pt")))
+    teacher, action = rows.get(TEACHER), rows.get(ACTION)
+    assert teacher.shape == action.shape and torch.isfinite(teacher).all()
+    assert not torch.allclose(teacher, action)  # noisy actions of the learner, labels
+    assert "loss/bc" in read_metrics(folder / "metrics.csv")
 
 
 def test_seed_curves_average_the_frames_every_run_evaluated(tmp_path):
