@@ -220,7 +220,8 @@ class NumbaObserver(SwarmObserver):
                 prev_resp.append(np.zeros((num_envs, n, k), np.float32))
             else:
                 prev_resp.append(host(fit.responsibilities))
-            fits.append(_empty_fit(num_envs, n, k, fit if keep else None))
+            kept = (fit, self._latest[side].motion) if keep else None
+            fits.append(_empty_fit(num_envs, n, k, kept))
         ll = np.empty((num_envs, 2), np.float32)
         converged = np.empty((num_envs, 2), np.bool_)
         if keep:
@@ -274,13 +275,16 @@ class NumbaObserver(SwarmObserver):
             self._latest[side] = SwarmSummary(fit=fit, alive_fraction=fraction, motion=motion)
 
 
-def _empty_fit(num_envs: int, n: int, k: int, keep: GaussianMixtureFit | None) -> tuple:
-    """Output arrays of one side's fit (the kernel fills them); copies of `keep`'s rows
-    where given (KEEP mode: the kernel leaves kept rows as they are)."""
+def _empty_fit(
+    num_envs: int, n: int, k: int, keep: tuple[GaussianMixtureFit, torch.Tensor] | None
+) -> tuple:
+    """Output arrays of one side's fit and motion (the kernel fills them); copies of
+    `keep`'s (previous fit, its motion) where given (KEEP mode: the kernel leaves kept
+    rows as they are)."""
     if keep is not None:
-        arrays = (keep.weights, keep.means, keep.covariances, keep.responsibilities)
-        copies = tuple(a.to(torch.float32).contiguous().numpy().copy() for a in arrays)
-        return (*copies, np.zeros((num_envs, k, 3), np.float32))
+        fit, motion = keep
+        arrays = (fit.weights, fit.means, fit.covariances, fit.responsibilities, motion)
+        return tuple(a.to(torch.float32).contiguous().numpy().copy() for a in arrays)
     return (
         np.empty((num_envs, k), np.float32),
         np.empty((num_envs, k, 2), np.float32),

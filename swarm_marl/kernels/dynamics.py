@@ -42,10 +42,26 @@ def _clip(value: float, low: float, high: float) -> float:
     return min(max(value, low), high)
 
 
+_PERIOD = 2.0 * math.pi
+
+
 @njit(cache=True, inline="always")
 def wrap_angle(theta: float) -> float:
-    """Wrap to [-π, π) (Python float modulo, as `torch.remainder`)."""
-    return (theta + math.pi) % (2.0 * math.pi) - math.pi
+    """Wrap to [-π, π) (Python float modulo, as `torch.remainder`).
+
+    Within one period of the range (every heading a step or a steering error can
+    give) without the modulo's libm call, and to the same bits: for s = θ + π in
+    [2π, 4π), s - 2π is exact (Sterbenz) and equals fmod(s, 2π); in [-2π, 0) the
+    modulo itself adds 2π to s.
+    """
+    shifted = theta + math.pi
+    if 0.0 <= shifted < _PERIOD:
+        return shifted - math.pi
+    if _PERIOD <= shifted < 2.0 * _PERIOD:
+        return (shifted - _PERIOD) - math.pi
+    if -_PERIOD <= shifted < 0.0:
+        return (shifted + _PERIOD) - math.pi
+    return shifted % _PERIOD - math.pi
 
 
 @njit(cache=True)

@@ -49,8 +49,16 @@ def observation_params(config, reg_covar: float) -> np.ndarray:
 def _fit_side(
     state, alive, mode, prev_resp, key, counter, params, weights, means, cov, resp, motion
 ):
-    """Fit one side (unless KEEP) and fill its motion; returns (mean_ll, converged, alive)."""
+    """Fit one side and fill its motion; returns (mean_ll, converged, alive). KEEP: the
+    caller copied in the previous fit and motion (the state has not changed), so only
+    the alive count is new."""
     n = state.shape[0]
+    if mode == KEEP:
+        count = 0
+        for i in range(n):
+            if alive[i]:
+                count += 1
+        return 0.0, True, count
     scale_x, scale_y = np.float32(params[SCALE_X]), np.float32(params[SCALE_Y])
     points = np.empty((n, 2), np.float32)
     count = 0
@@ -59,14 +67,12 @@ def _fit_side(
         points[i, 1] = state[i, 1] / scale_y
         if alive[i]:
             count += 1
-    mean_ll, converged = 0.0, True
-    if mode != KEEP:
-        start = START_COLD if mode == COLD else START_RESPONSIBILITIES
-        max_iter = int(params[MAX_ITER] if mode == COLD else params[WARM_MAX_ITER])
-        _, mean_ll, converged = fit_gmm_env(
-            points, alive, params[TOL], max_iter, params[REG_COVAR], start, prev_resp,
-            np.empty((0, 6)), key, counter, weights, means, cov, resp,
-        )  # fmt: skip
+    start = START_COLD if mode == COLD else START_RESPONSIBILITIES
+    max_iter = int(params[MAX_ITER] if mode == COLD else params[WARM_MAX_ITER])
+    _, mean_ll, converged = fit_gmm_env(
+        points, alive, params[TOL], max_iter, params[REG_COVAR], start, prev_resp,
+        np.empty((0, 6)), key, counter, weights, means, cov, resp,
+    )  # fmt: skip
     k = weights.shape[0]
     v_max, omega_max = np.float32(params[V_MAX]), params[OMEGA_MAX]
     unit = np.zeros((n, 3))  # [v cos θ / v_max, v sin θ / v_max, ω / ω_max] per unit

@@ -518,6 +518,7 @@ _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01  # ln 2 split so that k · _LN2_HI is exact
 _LN2_LO = 1.90821492927058770002e-10
 _ROUNDER = 6755399441055744.0  # 1.5 · 2^52: (t + it) - it rounds t to an integer
+_ROUNDER_BITS = np.int64(0x4338000000000000)  # its bits: those of t + it, minus k
 _EXP_FLOOR = -700.0  # shifts below the cut are zeroed; this keeps 2^k a normal number
 
 
@@ -585,10 +586,13 @@ def _e_step(
             continue
         for n in range(num_points):  # exp(log p - peak), zero at or below the cut
             shifted = max(row[n] - peak[n], _EXP_FLOOR)
-            k = (shifted * _LOG2E + _ROUNDER) - _ROUNDER
+            rounded = shifted * _LOG2E + _ROUNDER
+            k = rounded - _ROUNDER
             r = (shifted - k * _LN2_HI) - k * _LN2_LO
             row[n] = _exp_reduced(r) if shifted > _EXP_CUT else 0.0
-            bits[n] = (np.int64(k) + 1023) << 52  # the float64 2^k
+            two_k[n] = rounded  # its low bits are k (|k| < 2^51)
+        for n in range(num_points):  # the float64 2^k, in integer operations (vectorised)
+            bits[n] = (bits[n] - _ROUNDER_BITS + 1023) << 52
         for n in range(num_points):
             value = row[n] * two_k[n]
             row[n] = value
