@@ -175,22 +175,26 @@ def test_policy_prior_transitions_carry_the_saved_actor_deterministic_actions(tm
     assert not torch.allclose(prior.get(ACTION), heuristic.get(ACTION))
 
 
-def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path, capsys):
-    folder = tmp_path / "prior"
-    options = [
+def _tiny_run(folder, frames: int, *options: str) -> None:
+    """`swarm-marl train quick` with prior data, a tiny network and `frames` frames."""
+    options = (
         *PRIOR,
-        "agent.prior.pretrain_updates=8",
-        "agent.prior.bc_alpha=2.5",
-        "total_frames=256",
-        "eval_every_frames=256",
+        *options,
+        f"total_frames={frames}",
+        f"eval_every_frames={frames}",
         "eval_episodes=2",
         "agent.collector.num_envs=8",
         "agent.collector.frames_per_batch=64",
         "agent.collector.init_random_frames=0",
         "agent.collector.updates_per_batch=2",
-    ]
+    )
     sets = [arg for option in options for arg in ("--set", option)]
     assert main(["train", "quick", "--agent", "td3_small", *sets, "--run-dir", str(folder)]) == 0
+
+
+def test_a_run_with_prior_data_logs_the_warm_start_and_the_cloning_loss(tmp_path, capsys):
+    folder = tmp_path / "prior"
+    _tiny_run(folder, 256, "agent.prior.pretrain_updates=8", "agent.prior.bc_alpha=2.5")
     out = " ".join(capsys.readouterr().out.split())
     assert "prior: 256 frames of heuristic" in out and "warm start 8 updates" in out
     series = read_metrics(folder / "metrics.csv")
@@ -250,20 +254,7 @@ def test_a_run_with_online_labels_stores_the_heuristic_action_of_every_state(tmp
     from swarm_marl.train.checkpoint import load_replay
 
     folder = tmp_path / "labelled"
-    options = [
-        *PRIOR,
-        "agent.prior.bc_alpha=0.5",
-        "agent.prior.label_online=true",
-        "total_frames=128",
-        "eval_every_frames=128",
-        "eval_episodes=1",
-        "agent.collector.num_envs=8",
-        "agent.collector.frames_per_batch=64",
-        "agent.collector.init_random_frames=0",
-        "agent.collector.updates_per_batch=2",
-    ]
-    sets = [arg for option in options for arg in ("--set", option)]
-    assert main(["train", "quick", "--agent", "td3_small", *sets, "--run-dir", str(folder)]) == 0
+    _tiny_run(folder, 128, "agent.prior.bc_alpha=0.5", "agent.prior.label_online=true")
     rows = load_replay(next(folder.glob("replay-*.pt")))
     teacher, action = rows.get(TEACHER), rows.get(ACTION)
     assert teacher.shape == action.shape and torch.isfinite(teacher).all()
