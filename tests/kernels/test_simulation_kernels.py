@@ -7,12 +7,13 @@ import math
 import numpy as np
 import pytest
 import torch
+from numba import njit
 
 from swarm_marl.baselines import pursuit_controls
 from swarm_marl.config import load_scenario
 from swarm_marl.core.dynamics import rollout
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.kernels.dynamics import dynamics_params, rollout_unit
+from swarm_marl.kernels.dynamics import dynamics_params, rollout_unit, wrap_angle
 from swarm_marl.kernels.engagement import (
     COUNT_COLUMNS,
     RANDOM_STREAMS,
@@ -273,3 +274,20 @@ def test_simulate_writes_out_arrays_and_leaves_the_inputs():
         assert np.array_equal(out_counts, counts)
         for a, b in zip(out, in_place, strict=True):
             assert np.array_equal(a, b)
+
+
+@njit(cache=True)
+def _wrapped(angles):
+    out = np.empty_like(angles)
+    for i in range(angles.shape[0]):
+        out[i] = wrap_angle(angles[i])
+    return out
+
+
+def test_wrap_angle_gives_the_modulo_bits_inside_and_outside_its_fast_range():
+    rng = np.random.default_rng(0)
+    edges = [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0, 1e-300, -1e-300]
+    edges += [np.nextafter(v, d) for v in (math.pi, -math.pi, 3 * math.pi) for d in (-9, 9)]
+    angles = np.concatenate([rng.uniform(-4, 4, 20_000), rng.uniform(-40, 40, 20_000), edges])
+    expected = (angles + math.pi) % (2 * math.pi) - math.pi
+    np.testing.assert_array_equal(_wrapped(angles).view(np.int64), expected.view(np.int64))
