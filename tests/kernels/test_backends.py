@@ -127,3 +127,21 @@ def test_the_episode_comparison_detects_a_different_kill_rule():
         "length": figures.steps.numpy(),
     }
     assert not all(_agree(fast[f], changed[f])[0] for f in changed)
+
+
+def test_a_partial_observation_keeps_the_other_environments_vectors_and_motion():
+    engine = SwarmEngagement("paper_s1", num_envs=6, seed=3, backend="numba")
+    engine.observe()
+    commander = RandomCommander(0)
+    for _ in range(3):
+        engine.step(commander(engine))
+    before = {side: obs.clone() for side, obs in engine.last_observations.items()}
+    motion = {side: engine.observer.latest[side].motion.clone() for side in before}
+    engine.reset(seed=9, env_ids=[1, 4])
+    after = engine.observe([1, 4])
+    kept = [0, 2, 3, 5]
+    for side in before:
+        torch.testing.assert_close(after[side][kept], before[side][kept], rtol=0, atol=0)
+        latest = engine.observer.latest[side].motion
+        torch.testing.assert_close(latest[kept], motion[side][kept], rtol=0, atol=0)
+        assert not torch.equal(after[side][[1, 4]], before[side][[1, 4]])
