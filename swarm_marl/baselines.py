@@ -64,10 +64,11 @@ class HeuristicCommander:
 
     Groups (predicted with the decoder's k-means, west to east) are matched greedily to
     the nearest attacker components; each charges at v_max toward where its component
-    will be, and adds heading noise while it is narrower than the component. With five
-    or fewer attackers left, each attacker is a target of its own. Uses the engine's
-    state (privileged information a learned commander does not see): the attacker
-    mixture of the latest observation, and unit velocities.
+    will be, and adds heading noise while it is narrower than the component. With
+    `max_groups` or fewer attackers left (and `chase_stragglers`), each attacker is a
+    target of its own, at its exact position. Uses the engine's state (privileged
+    information a learned commander does not see): the attacker mixture of the latest
+    observation, unit positions and velocities.
     """
 
     def __init__(
@@ -75,10 +76,12 @@ class HeuristicCommander:
         min_weight: float = 0.05,
         spread_gain: float = 1.0,
         seed: int = 0,
+        chase_stragglers: bool = True,
     ) -> None:
         self.min_weight = min_weight
         self.spread_gain = spread_gain
         self.seed = seed
+        self.chase_stragglers = chase_stragglers
 
     def __call__(self, engine: SwarmEngagement) -> torch.Tensor:
         cfg = engine.config
@@ -96,7 +99,7 @@ class HeuristicCommander:
         valid = fit.weights > self.min_weight  # (B, K)
         # Few attackers left: chase each one with its own group instead of the mixture.
         few = adversary.alive.sum(1) <= groups_max  # (B,)
-        if bool(few.any()):
+        if self.chase_stragglers and bool(few.any()):
             target_mean, target_spread, valid = _individual_targets(
                 engine, few, target_mean, target_spread, valid, groups_max
             )

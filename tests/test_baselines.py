@@ -52,3 +52,29 @@ def test_random_commander_is_seeded():
     engine = SwarmEngagement("paper_s1", num_envs=2, seed=0)
     assert torch.equal(RandomCommander(3)(engine), RandomCommander(3)(engine))
     assert not torch.equal(RandomCommander(3)(engine), RandomCommander(4)(engine))
+
+
+def _four_scattered_attackers(seed=0):
+    engine = SwarmEngagement("paper_s1", num_envs=2, seed=seed)
+    adversary = engine.sides["adversary"]
+    alive = torch.zeros_like(adversary.alive)
+    alive[:, :4] = True
+    adversary.alive = alive
+    corners = torch.tensor([[1500.0, 1500.0], [1500.0, -1500.0], [500.0, 1400.0], [500.0, -1400.0]])
+    adversary.state[:, :4, :2] = corners
+    engine.observe()
+    return engine
+
+
+def test_heuristic_chases_each_straggler_unless_told_not_to():
+    """With four attackers left, one group each; without straggler chasing the groups
+    follow the attacker mixture's components (three here) instead."""
+    groups = {}
+    for chase in (True, False):
+        engine = _four_scattered_attackers()
+        components = (engine.latest_fit("adversary").weights > 0.05).sum(1)
+        out = engine.step(HeuristicCommander(chase_stragglers=chase)(engine))
+        groups[chase] = out.decoded["commander"].requested_groups
+    assert (groups[True] == 4).all()
+    assert torch.equal(groups[False], components.clamp(1, 5))
+    assert (groups[False] == 3).all()

@@ -32,6 +32,16 @@ from swarm_marl.baselines import HeuristicCommander
 from swarm_marl.train.policy import load_policy
 
 BASE_SETS = ["reward.exited=1.0"]
+MIXTURE_ONLY = "heuristic:mixture-only"
+"""`--commander` value for the heuristic without its straggler chase (targets from the
+attacker mixture only, even with five or fewer attackers left)."""
+
+
+def commander_from(spec: str):
+    """A saved policy or run folder, or `MIXTURE_ONLY`."""
+    if spec == MIXTURE_ONLY:
+        return HeuristicCommander(seed=0, chase_stragglers=False)
+    return load_policy(spec)[0]
 
 
 def iqm(values: np.ndarray) -> np.ndarray:
@@ -70,13 +80,15 @@ def summarise(gaps: np.ndarray, draws: int = 10_000) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--commander", action="append", required=True, help="policy or run")
+    parser.add_argument(
+        "--commander", action="append", required=True, help=f"policy, run or {MIXTURE_ONLY}"
+    )
     parser.add_argument("--set", dest="sets", action="append", default=[])
     parser.add_argument("--episodes", type=int, default=64, help="per evaluation seed")
     parser.add_argument("--eval-seeds", type=int, nargs="+", default=[12_345, 777])
     parser.add_argument("--out", type=Path, required=True)
     args = parser.parse_args()
-    agents = [load_policy(path)[0] for path in args.commander]
+    agents = [commander_from(spec) for spec in args.commander]
     report = {"commanders": args.commander, "overrides": args.sets, "episodes": args.episodes}
     report["eval_seeds"], report["attacks"] = args.eval_seeds, {}
     play = {"episodes": args.episodes, "seeds": args.eval_seeds}
