@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import copy
+import importlib.util
+from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import pytest
@@ -33,6 +36,15 @@ def duel_scenario(**overrides: Any) -> dict[str, Any]:
         node[last] = value
     load_scenario(merged)  # fail early on a bad fixture
     return merged
+
+
+def experiment_script(name: str) -> ModuleType:
+    """Import `docs/experiments/<name>.py` (not a package) as a module."""
+    path = Path(__file__).resolve().parents[1] / "docs" / "experiments" / f"{name}.py"
+    spec = importlib.util.spec_from_file_location(f"{name}_script", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 @pytest.fixture

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "experiments" / "heuristic_gaps.py"
+from tests.conftest import experiment_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("heuristic_gaps_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return experiment_script("heuristic_gaps")
 
 
 def test_iqm_averages_the_middle_half():

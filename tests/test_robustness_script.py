@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
-SCRIPT = Path(__file__).resolve().parents[1] / "docs" / "experiments" / "robustness.py"
+from tests.conftest import experiment_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("robustness_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return experiment_script("robustness")
 
 
 def test_worst_case_bootstrap_takes_the_lowest_seed_mean_of_each_resample():
