@@ -1,10 +1,12 @@
 # Quick start: `make train` (set up + main job), `make test` (set up + test suite).
+# `make help` lists every target.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: setup train test lint bench clean
+.PHONY: help setup train test lint bench docs docs-serve clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -29,5 +31,27 @@ lint: setup
 bench: setup
 	$(BIN)/swarm-marl bench --worst-case
 
+$(DOCS_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e ".[docs]"
+	touch $(DOCS_STAMP)
+
+# The documentation site (mkdocs.yml, sources in docs/): built into site/; any broken
+# link or missing API reference fails the build.
+docs: $(DOCS_STAMP)
+	$(BIN)/mkdocs build --strict
+
+docs-serve: $(DOCS_STAMP)
+	$(BIN)/mkdocs serve
+
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache site
+
+help:
+	@echo "make train       set up .venv and train the TD3 commander (quick curriculum)"
+	@echo "make test        set up .venv and run the whole test suite (what CI runs)"
+	@echo "make test-fast   the test suite without the slow tests"
+	@echo "make lint        ruff check + ruff format --check"
+	@echo "make docs        build the documentation site into site/ (mkdocs --strict)"
+	@echo "make docs-serve  serve the documentation site with live reload"
+	@echo "make bench       benchmark the engine and views"
+	@echo "make clean       remove .venv, caches and site/"
