@@ -3,7 +3,7 @@
 # cloned from them and the critics evaluate that clone before the first online batch
 # (2,000 updates), every update batch is half online, half heuristic, and the actor's
 # loss keeps a cloning term (TD3+BC with alpha 0.5); the critics are layer-normalised.
-# Chosen by ablation (README).
+# Chosen by ablation over three seeds (docs/training.md).
 description: TD3, small network, LayerNorm critics, heuristic prior data (warm start, symmetric replay, TD3+BC 0.5).
 network: {features: 256, hidden: [256, 128], critic_layer_norm: true}
 optim: {actor_lr: 0.0001, critic_lr: 0.001}

@@ -1,7 +1,7 @@
 # td3_small with layer-normalised critics: a LayerNorm before every ReLU of the twin
 # critics (the actor and its policy files are unchanged). On the `paper` curriculum it
 # kept the critic loss flat where td3_small's grew tenfold and one seed of three
-# collapsed (README, "The paper curriculum across seeds").
+# collapsed (docs/training.md, "The paper curriculum").
 description: TD3, small network, LayerNorm in the critics.
 network: {features: 256, hidden: [256, 128], critic_layer_norm: true}
 optim: {actor_lr: 0.0001, critic_lr: 0.001}

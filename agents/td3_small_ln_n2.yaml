@@ -1,7 +1,7 @@
-# td3_small_ln with 2-step critic targets (`loss.n_step: 2`): the agent of the README's
+# td3_small_ln with 2-step critic targets (`loss.n_step: 2`): the agent of the
 # paper-curriculum results. Over three seeds of the `paper` curriculum it was the only
 # variant tried that beat the heuristic on S1, S2 and S3 with the intervals' lower ends
-# above 0 (README, "The paper curriculum across seeds").
+# above 0 (docs/training.md, "The paper curriculum").
 description: TD3, small network, LayerNorm in the critics, 2-step returns.
 network: {features: 256, hidden: [256, 128], critic_layer_norm: true}
 optim: {actor_lr: 0.0001, critic_lr: 0.001}

@@ -1,5 +1,5 @@
-# The README's main job: a short curriculum (easy, then S1) for the small network,
-# about 4-5 minutes on a 2-core CPU (`make train` runs it with the td3_prior agent).
+# The main job: a short curriculum (easy, then S1) for the small network, a few minutes
+# of training on a 2-core CPU (`make train` runs it with the td3_prior agent).
 description: Quick demo - easy stage, then paper_s1; small budget.
 total_frames: 64000
 eval_every_frames: 8000

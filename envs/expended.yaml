@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): interceptors are expended. The flank geometry with 60
+# Scenario suite: interceptors are expended. The flank geometry with 60
 # defenders vs 50 attackers; every kill consumes the defender that made it, so a
 # defender wasted on an empty patch of sky or doubled up on one attacker is a kill lost.
 # With only 10 spare defenders, allocation matters.

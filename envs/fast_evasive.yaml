@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): fast evasive attackers. The flank geometry (written out, as
+# Scenario suite: fast evasive attackers. The flank geometry (written out, as
 # `extends: flank` would merge the spread strategy's parameters into these) with 100
 # defenders; the 50 attackers cruise at 280 m/s (defenders reach 300) and turn away from
 # any defender within 900 m while they advance. They rarely reach the asset against a

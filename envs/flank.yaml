@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): the base of the "flank" family. Paper S1's attack (50
+# Scenario suite: the base of the "flank" family. Paper S1's attack (50
 # attackers on a wide front, spread strategy) and asset, but the 100 defenders are
 # stationed 1,500 m south of the attack axis instead of on it. A commander must move its
 # swarm onto the attackers' path; random group actions, which do well on S1 because the

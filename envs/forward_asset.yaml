@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): the asset closer to the front. The flank geometry with 60
+# Scenario suite: the asset closer to the front. The flank geometry with 60
 # defenders, but the asset sits at x = -1200 m instead of -2000 m: the attackers have
 # 800 m less to fly (about 5 s less), so a late interception is a leak.
 # Tests: reaction time. Reward-1.

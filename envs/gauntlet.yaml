@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): everything at once, the hardest row. two_fronts with 30 + 30
+# Scenario suite: everything at once, the hardest row. two_fronts with 30 + 30
 # attackers from the east and north-east, the 80 defenders stationed off both axes, kills
 # that succeed with probability 0.6 and consume the interceptor, and contacts that destroy
 # the defender with probability 0.3. Even a perfect allocation cannot clear it every time

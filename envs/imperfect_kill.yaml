@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): imperfect interception. The flank geometry with 60
+# Scenario suite: imperfect interception. The flank geometry with 60
 # defenders, and each contact eliminates the attacker only with probability 0.4, so a
 # commander has to bring several defenders onto each attacker (or re-engage misses).
 # Tests: engagement.kill_probability < 1. Reward-1.

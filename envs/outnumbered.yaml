@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): defenders outnumbered. The flank geometry, 40 defenders vs
+# Scenario suite: defenders outnumbered. The flank geometry, 40 defenders vs
 # 60 attackers on a wide front: one group cannot cover the front, so the swarm has to
 # split and each group sweep its share.
 # Tests: Nc < Na, group allocation. Reward-1.

@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): attackers shoot back. The flank geometry with 60 defenders;
+# Scenario suite: attackers shoot back. The flank geometry with 60 defenders;
 # each contact also destroys the defender involved with probability 0.5 (simultaneous
 # with the kill), so the defending swarm is worn down as it engages, and the reward
 # charges 0.2 per defender lost.

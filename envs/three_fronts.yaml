@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): attacks from three directions at once. On an 8 km map, 50
+# Scenario suite: attacks from three directions at once. On an 8 km map, 50
 # attackers in three groups (east, north-east, south-east) converge on the asset at the
 # west edge; 100 defenders are stationed to the south-west, off every axis. The
 # commander has to form three groups and time three interceptions.

@@ -1,4 +1,4 @@
-# Scenario suite (issue 15): attacks from two directions at once. On an 8 km map, 25
+# Scenario suite: attacks from two directions at once. On an 8 km map, 25
 # attackers come from the east and 25 from the north-east, straight at the asset on the
 # west edge; 80 defenders wait 1.5 km south of the eastern axis. One swarm cannot meet
 # both axes: the commander has to split and send each part to its own front.

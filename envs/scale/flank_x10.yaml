@@ -1,4 +1,4 @@
-# Scale family (issue 15): the `flank` suite scenario with 10x the units, 1,000 defenders
+# Scale family: the `flank` suite scenario with 10x the units, 1,000 defenders
 # vs 500 attackers. Every length of flank (map, margin, asset, spawn means and spreads,
 # the spread strategy's front width and converge distance) is multiplied by sqrt(10), so unit
 # densities and the geometry stay those of flank; speeds, turn rates, the impact

@@ -1,4 +1,4 @@
-# Scale family (issue 15): paper Scenario 1 with 10x the units, 1,000 defenders vs 500
+# Scale family: paper Scenario 1 with 10x the units, 1,000 defenders vs 500
 # attackers. Every length of paper_s1 (map, margin, asset, spawn means and spreads, the
 # spread strategy's front width and converge distance) is multiplied by sqrt(10), so unit
 # densities (units per square metre) and the geometry stay those of paper_s1; speeds,

@@ -1,4 +1,4 @@
-# Scale family (issue 15): paper Scenario 1 with 100x the units, 10,000 defenders vs
+# Scale family: paper Scenario 1 with 100x the units, 10,000 defenders vs
 # 5,000 attackers. Every length of paper_s1 (map, margin, asset, spawn means and spreads,
 # the spread strategy's front width and converge distance) is multiplied by 10, so unit
 # densities and the geometry stay those of paper_s1; speeds, turn rates, the impact

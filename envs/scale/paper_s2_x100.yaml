@@ -1,4 +1,4 @@
-# Scale family (issue 15): paper Scenario 2 with 100x the units, 5,000 defenders vs 5,000
+# Scale family: paper Scenario 2 with 100x the units, 5,000 defenders vs 5,000
 # attackers in two waves. Every length of paper_s2 (map, margin, asset, spawn means and
 # spreads) is multiplied by 10, so unit densities and the geometry stay those of
 # paper_s2; speeds, turn rates, the impact distance and the 1 s decision step are

@@ -1,4 +1,4 @@
-"""Scenario suite and scale family (issue 15): API checkers, calibrated difficulty, scale.
+"""Scenario suite and scale family: API checkers, calibrated difficulty, scale.
 
 The suite scenarios sit at the top of `envs/`, so the shared parametrised checkers
 (`test_pettingzoo`, `test_torchrl`, `test_gymnasium`, `test_observation`, ...) already run
@@ -71,8 +71,10 @@ def test_suite_is_in_the_shared_checker_rotation_and_the_scale_files_are_not():
 def test_suite_scenarios_are_documented_and_use_their_feature(name):
     config = load_scenario(name)
     assert config.name == name and config.description
-    text = (ROOT / "envs" / f"{name}.yaml").read_text()
-    assert text.startswith("# Scenario suite (issue 15)")
+    lines = (ROOT / "envs" / f"{name}.yaml").read_text().splitlines()
+    header = lines[: next(i for i, line in enumerate(lines) if not line.startswith("#"))]
+    assert header[0].startswith("# Scenario suite: ") and len(header[0]) > 30  # what it is
+    assert any(line.startswith("# Tests: ") for line in header)  # and what it tests
     feature = {
         "imperfect_kill": config.engagement.kill_probability < 1,
         "expended": config.engagement.expend_interceptors,
