@@ -13,7 +13,7 @@ from swarm_marl.envs.gymnasium_env import CommanderEnv
 from swarm_marl.envs.gymnasium_env import register as _register_gymnasium
 from swarm_marl.swarm_engagement_v0 import env, parallel_env, raw_env
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 _register_gymnasium()
 
