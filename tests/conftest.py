@@ -39,8 +39,8 @@ def duel_scenario(**overrides: Any) -> dict[str, Any]:
 
 
 def experiment_script(name: str) -> ModuleType:
-    """Import `docs/experiments/<name>.py` (not a package) as a module."""
-    path = Path(__file__).resolve().parents[1] / "docs" / "experiments" / f"{name}.py"
+    """Import `experiments/<name>.py` (not a package) as a module."""
+    path = Path(__file__).resolve().parents[1] / "experiments" / f"{name}.py"
     spec = importlib.util.spec_from_file_location(f"{name}_script", path)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)

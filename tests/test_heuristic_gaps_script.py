@@ -1,4 +1,4 @@
-"""The statistics of `docs/experiments/heuristic_gaps.py` (the README's heuristic comparison)."""
+"""The statistics of `experiments/heuristic_gaps.py` (the README's heuristic comparison)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The statistics of `docs/experiments/robustness.py` (the README's self-play robustness table)."""
+"""The statistics of `experiments/robustness.py` (the README's self-play robustness table)."""
 
 from __future__ import annotations
 

@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from swarm_marl.baselines import COMMANDERS
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
+from swarm_marl.sides.baselines import COMMANDERS
 
 SUITE = (
     "paper_s1",

@@ -53,7 +53,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = {
     ("s1", 1): "paper_s1",
     ("s1", 10): str(ROOT / "envs" / "scale" / "paper_s1_x10.yaml"),
@@ -117,10 +117,10 @@ def observation_sizes(families, scales) -> list[dict]:
 # --------------------------------------------------------------------------- cost
 def _cost_case(scenario: str, num_envs: int, backend: str | None) -> dict:
     """One configuration, in this process: whole episodes under the random commander."""
-    from swarm_marl.baselines import RandomCommander
     from swarm_marl.config import ConfigError
     from swarm_marl.core.memory import estimate_step_bytes
     from swarm_marl.engine import SwarmEngagement
+    from swarm_marl.sides.baselines import RandomCommander
 
     overrides = [f"backend={backend}"]
     start_rss = peak_rss_mib()
@@ -213,8 +213,8 @@ def engine_cost(families, scales, sizes, backends, threads, guard) -> list[dict]
 def _contacts_case(scenario: str) -> dict:
     """One environment to the end, the torch contact search's stages timed apart."""
     import swarm_marl.core.engagement as engagement
-    from swarm_marl.baselines import RandomCommander
     from swarm_marl.engine import SwarmEngagement
+    from swarm_marl.sides.baselines import RandomCommander
 
     record = {"dense_s": 0.0, "search_s": 0.0, "pairs": 0, "candidates": 0, "contacts": 0}
     record["engaged_steps"] = 0
@@ -281,9 +281,9 @@ def contact_search(families, scales, threads) -> list[dict]:
 
 # --------------------------------------------------------------------------- transfer
 def _transfer_case(scenario: str, commander: str, episodes: int) -> dict:
-    from swarm_marl.baselines import COMMANDERS
     from swarm_marl.engine import SwarmEngagement
     from swarm_marl.evaluation import play_episodes
+    from swarm_marl.sides.baselines import COMMANDERS
 
     if commander in COMMANDERS:
         agent = COMMANDERS[commander](seed=SEED)

@@ -28,7 +28,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from robustness import interval, returns
 
 from swarm_marl.adversaries import available_strategies
-from swarm_marl.baselines import HeuristicCommander
+from swarm_marl.sides.baselines import HeuristicCommander
 from swarm_marl.train.policy import load_policy
 
 BASE_SETS = ["reward.exited=1.0"]

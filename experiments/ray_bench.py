@@ -43,7 +43,7 @@ from swarm_marl import distributed
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.config import JobsRayConfig
-from swarm_marl.snapshots import save_policy
+from swarm_marl.sides.policy_files import save_policy
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.checkpoint import load_replay
 from swarm_marl.train.config import RayConfig

@@ -32,9 +32,9 @@ import numpy as np
 import torch
 
 from swarm_marl.adversaries import available_strategies
-from swarm_marl.baselines import HeuristicCommander
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
+from swarm_marl.sides.baselines import HeuristicCommander
 from swarm_marl.train import load_run_config, train
 from swarm_marl.train.policy import load_policy
 
