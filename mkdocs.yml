@@ -5,10 +5,6 @@ site_description: >-
 docs_dir: docs
 site_dir: site
 
-# Research scripts and result files are not pages.
-exclude_docs: |
-  experiments/
-
 validation:
   omitted_files: info
   absolute_links: warn
