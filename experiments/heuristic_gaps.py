@@ -1,18 +1,24 @@
 """Heuristic check: each commander minus the heuristic commander, per scripted attack.
 
-Usage (see README "Self-play results: robustness after self-play"):
+Usage:
 
-    python docs/experiments/heuristic_gaps.py --commander runs/sp/k5anchor/pool/commander/g006.pt \
+    python experiments/heuristic_gaps.py --commander runs/sp/k5anchor/pool/commander/g006.pt \
         --commander runs/sp/k5anchor_s1/pool/commander/g006.pt \
-        --set observation.n_components=5 --eval-seeds 12345 777 --out runs/gaps.json
+        --set observation.n_components=5 --eval-seeds 12345 777 \
+        [--out docs/results/heuristic_gaps/heuristic_gaps.json] \
+        [--results docs/results/heuristic_gaps/heuristic_gaps.csv]
 
 For every scripted strategy, plays the standard heuristic commander (`paper_s1` with
 `reward.exited=1.0`) and every commander (the same plus `--set` overrides, e.g. its
 observation's component count) on the same episodes: `--episodes` per evaluation seed,
 deterministic policies, so the returns pair episode by episode. Reports per commander
 the mean gap with a paired bootstrap 95% interval, and over all commanders (e.g. the
-training seeds of one recipe) the mean and IQM of their mean gaps with a hierarchical
-bootstrap interval (commanders, then episodes). 10,000 resamples each.
+training seeds of one recipe) the mean and IQM of their mean gaps with a two-stage
+bootstrap interval (commanders, then episodes). 10,000 resamples each
+(`swarm_marl.evaluation.intervals`).
+
+Writes the report (`--out`, JSON) and the result table (`--results`, CSV: one row per
+attack and commander, with the hardware and the command).
 """
 
 from __future__ import annotations
@@ -25,16 +31,25 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from robustness import interval, returns
+from result_files import default_results, hardware, write_results
+from robustness import returns
 
 from swarm_marl.adversaries import available_strategies
+from swarm_marl.evaluation.intervals import (
+    aggregate_iqm,
+    aggregate_mean,
+    iqm,
+    mean_ci,
+    stratified_bootstrap_ci,
+)
 from swarm_marl.sides.baselines import HeuristicCommander
-from swarm_marl.train.policy import load_policy
+from swarm_marl.train import load_policy
 
 BASE_SETS = ["reward.exited=1.0"]
 MIXTURE_ONLY = "heuristic:mixture-only"
 """`--commander` value for the heuristic without its straggler chase (targets from the
 attacker mixture only, even with five or fewer attackers left)."""
+DRAWS = 10_000
 
 
 def commander_from(spec: str):
@@ -44,13 +59,6 @@ def commander_from(spec: str):
     return load_policy(spec)[0]
 
 
-def iqm(values: np.ndarray) -> np.ndarray:
-    """Interquartile mean over the last axis (the middle half of the sorted values)."""
-    ordered = np.sort(values, axis=-1)
-    n = ordered.shape[-1]
-    return ordered[..., n // 4 : n - n // 4].mean(axis=-1)
-
-
 def paired_returns(commander, adversary: str, sets: list[str], episodes: int, seeds) -> np.ndarray:
     """Per-episode returns over every evaluation seed, concatenated in seed order."""
     return np.concatenate(
@@ -58,24 +66,51 @@ def paired_returns(commander, adversary: str, sets: list[str], episodes: int, se
     )
 
 
-def summarise(gaps: np.ndarray, draws: int = 10_000) -> dict:
+def summarise(gaps: np.ndarray, draws: int = DRAWS) -> dict:
     """Per-commander and pooled statistics of (commanders, episodes) gaps."""
-    rng = np.random.default_rng(2)
-    commanders, episodes = gaps.shape
     per_commander = []
     for row in gaps:
-        means = row[rng.integers(0, episodes, (draws, episodes))].mean(axis=1)
-        per_commander.append({"mean": float(row.mean()), "ci95": interval(means)})
-    pick_commander = rng.integers(0, commanders, (draws, commanders))
-    pick_episode = rng.integers(0, episodes, (draws, commanders, episodes))
-    resampled = gaps[pick_commander[..., None], pick_episode].mean(axis=-1)  # (draws, C)
+        mean, low, high = mean_ci(row, reps=draws, seed=2)
+        per_commander.append({"mean": mean, "ci95": [low, high]})
+    runs = gaps[:, None, :]  # (commanders as runs, one task, episodes)
+    pooled = {"reps": draws, "seed": 2}
     return {
         "per_commander": per_commander,
         "mean": float(gaps.mean()),
-        "mean_ci95": interval(resampled.mean(axis=1)),
-        "iqm": float(iqm(gaps.mean(axis=1))),
-        "iqm_ci95": interval(iqm(resampled)),
+        "mean_ci95": list(stratified_bootstrap_ci(runs, statistic=aggregate_mean, **pooled)),
+        "iqm": iqm(gaps.mean(axis=1)),
+        "iqm_ci95": list(stratified_bootstrap_ci(runs, statistic=aggregate_iqm, **pooled)),
     }
+
+
+def result_rows(report: dict) -> list[dict]:
+    """One row per attack and commander, then the pooled mean and IQM over commanders."""
+    shared = {"episodes": report["episodes"] * len(report["eval_seeds"])}
+    shared["eval_seeds"] = " ".join(str(seed) for seed in report["eval_seeds"])
+    shared["overrides"] = " ".join(report["overrides"])
+    rows = []
+    for attack, row in report["attacks"].items():
+        cells = [
+            (commander, "mean gap", figures["mean"], figures["ci95"])
+            for commander, figures in zip(report["commanders"], row["per_commander"], strict=True)
+        ]
+        if len(report["commanders"]) > 1:
+            cells.append(("all commanders", "mean of the mean gaps", row["mean"], row["mean_ci95"]))
+            cells.append(("all commanders", "IQM of the mean gaps", row["iqm"], row["iqm_ci95"]))
+        for commander, statistic, value, (low, high) in cells:
+            rows.append(
+                {
+                    "attack": attack,
+                    "commander": commander,
+                    "statistic": statistic,
+                    "gap": value,
+                    "ci95_low": low,
+                    "ci95_high": high,
+                    "heuristic_return": row["heuristic"],
+                    **shared,
+                }
+            )
+    return rows
 
 
 def main() -> None:
@@ -86,11 +121,23 @@ def main() -> None:
     parser.add_argument("--set", dest="sets", action="append", default=[])
     parser.add_argument("--episodes", type=int, default=64, help="per evaluation seed")
     parser.add_argument("--eval-seeds", type=int, nargs="+", default=[12_345, 777])
-    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=default_results("heuristic_gaps").with_suffix(".json"),
+        help="report (JSON; default: %(default)s)",
+    )
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=default_results("heuristic_gaps"),
+        help="result table (CSV; default: %(default)s)",
+    )
     args = parser.parse_args()
     agents = [commander_from(spec) for spec in args.commander]
     report = {"commanders": args.commander, "overrides": args.sets, "episodes": args.episodes}
     report["eval_seeds"], report["attacks"] = args.eval_seeds, {}
+    report["hardware"] = hardware()
     play = {"episodes": args.episodes, "seeds": args.eval_seeds}
     for name in available_strategies():
         adversary = f"scripted:{name}"
@@ -114,6 +161,7 @@ def main() -> None:
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(report, indent=2) + "\n")
+    write_results(args.results, result_rows(report))
 
 
 if __name__ == "__main__":

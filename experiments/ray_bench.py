@@ -1,9 +1,10 @@
-"""Ray benchmark: collectors and self-play jobs side by side, in one run, on this machine.
+"""Ray benchmark: collectors and self-play jobs side by side, in one run.
 
 Usage:
 
-    python docs/experiments/ray_bench.py [--envs-per-worker 32] [--steps 8] [--batches 6]
+    python experiments/ray_bench.py [--envs-per-worker 32] [--steps 8] [--batches 6]
         [--payoff-entries 6] [--episodes 16] [--br-frames 1024] [--json out.json]
+        [--results docs/results/ray_bench/ray_bench.csv]
 
 Measures, on `paper_s1` (100 vs 50 units) with the `td3_small` actor plus exploration:
 
@@ -21,7 +22,9 @@ Measures, on `paper_s1` (100 vs 50 units) with the `td3_small` actor plus explor
    batch, a payoff job's input and result, a best-response job's input and returned
    run folder (with its replay file), per file.
 
-It prints one table per part; `--json` also writes the figures to a file.
+It prints one table per part; `--json` also writes the figures to a file, and the result
+table (`--results`, CSV: one figure per row) records them with the hardware and the
+command.
 """
 
 from __future__ import annotations
@@ -32,12 +35,16 @@ import io
 import json
 import os
 import statistics
+import sys
 import tempfile
 import time
 from pathlib import Path
 
 import torch
 from tensordict.nn import TensorDictSequential
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from result_files import default_results, hardware, write_results
 
 from swarm_marl import distributed
 from swarm_marl.adversaries import available_strategies
@@ -47,7 +54,6 @@ from swarm_marl.sides.policy_files import save_policy
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.checkpoint import load_replay
 from swarm_marl.train.config import RayConfig
-from swarm_marl.train.loop import _worker_env
 
 
 def nbytes(tensordict) -> int:
@@ -57,7 +63,7 @@ def nbytes(tensordict) -> int:
 def one_thread_worker_env(*args, **kwargs):
     """A process collector worker's env on one thread, as a Ray collector actor runs."""
     distributed.use_threads(1)
-    return _worker_env(*args, **kwargs)
+    return builders.make_env(*args, **kwargs)
 
 
 def collector_fps(
@@ -206,6 +212,65 @@ def best_response_job(policy: Path, folder: Path, frames: int) -> jobs.Job:
     )
 
 
+def result_rows(report: dict, labels: list[str]) -> list[dict]:
+    """The report as table rows: part, setting, measure, value and unit."""
+    rows = []
+
+    def add(part, setting, measure, value, unit):
+        rows.append(
+            {"part": part, "setting": setting, "measure": measure, "value": value, "unit": unit}
+        )
+
+    add("ray", "local instance", "start", report["ray_start_s"], "s")
+    rounds = report["collectors"]
+    for index, label in enumerate(labels):
+        runs = [r[index] for r in rounds]
+        setting = f"{label}, {runs[0]['workers']} worker(s), {runs[0]['envs_per_batch']} envs"
+        fps = [run["fps"] for run in runs]
+        add(
+            "collector",
+            setting,
+            f"frames/s, median of {len(runs)} rounds",
+            statistics.median(fps),
+            "frames/s",
+        )
+        add("collector", setting, "frames/s, lowest round", min(fps), "frames/s")
+        add("collector", setting, "frames/s, highest round", max(fps), "frames/s")
+        add(
+            "collector",
+            setting,
+            "first batch",
+            statistics.median(run["first_batch_s"] for run in runs),
+            "s",
+        )
+        add(
+            "collector",
+            setting,
+            "weight push",
+            statistics.median(run["weight_push_ms"] for run in runs),
+            "ms",
+        )
+    for part in ("payoff", "task_overhead"):
+        figures = report[part]
+        setting = f"{figures['entries']} entries of {figures['episodes']} episodes"
+        for label in ("local", "local_1_thread", "ray_cold", "ray_warm"):
+            add(part, setting, f"{label} entries/s", figures[f"{label}_entries_per_s"], "entries/s")
+        add(part, setting, "entries equal", figures["equal"], "")
+        add(part, setting, "sent per job", figures["sent_bytes_per_job"], "bytes")
+        add(part, setting, "received per job", figures["received_bytes_per_job"], "bytes")
+    for network, size in report["weights_bytes"].items():
+        add("transfer", f"policy weights, {network}", "file size", size, "bytes")
+    best = report["best_response"]
+    setting = f"best response, {best['frames']} frames on Ray"
+    add("best_response", setting, "wall time", best["seconds"], "s")
+    add("best_response", setting, "sent", best["sent_bytes"], "bytes")
+    add("best_response", setting, "received", best["received_bytes"], "bytes")
+    add("best_response", setting, "replay file, filled part", best["replay_filled_bytes"], "bytes")
+    for name, size in best["files"].items():
+        add("best_response", setting, f"returned file {name}", size, "bytes")
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--envs-per-worker", type=int, default=32)
@@ -223,8 +288,15 @@ def main() -> None:
         "then yield to every other process, the driver and the process collector included)",
     )
     parser.add_argument("--json", default=None)
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=default_results("ray_bench"),
+        help="result table (CSV; default: %(default)s)",
+    )
     args = parser.parse_args()
     report: dict = {"cpus": os.cpu_count(), "torch_threads": torch.get_num_threads()}
+    report["hardware"] = hardware()
     print(f"{os.cpu_count()} CPUs, torch {torch.__version__}, {torch.get_num_threads()} threads")
 
     tick = time.perf_counter()
@@ -346,6 +418,7 @@ def main() -> None:
         )
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    write_results(args.results, result_rows(report, [label for label, *_ in setups]))
 
 
 if __name__ == "__main__":

@@ -2,11 +2,12 @@
 
 Usage:
 
-    python docs/experiments/scale.py obs                  # observation size per size
-    python docs/experiments/scale.py cost [--sizes 1 64]  # ms per step, env-steps/s, memory
-    python docs/experiments/scale.py contacts             # contact search: dense vs sparse
-    python docs/experiments/scale.py transfer [--run RUN] # zero-shot: elimination, leaks, return
+    python experiments/scale.py obs                  # observation size per size
+    python experiments/scale.py cost [--sizes 1 64]  # ms per step, env-steps/s, memory
+    python experiments/scale.py contacts             # contact search: dense vs sparse
+    python experiments/scale.py transfer [--run RUN] # zero-shot: elimination, leaks, return
     ... [--families s1 s2] [--scales 1 10 100] [--json out.json] [--threads N]
+        [--results docs/results/scale/PART.csv]
 
 Sizes: `paper_s1` (100 vs 50), `envs/scale/paper_s1_x10.yaml` (1,000 vs 500),
 `envs/scale/paper_s1_x100.yaml` (10,000 vs 5,000), and the same for `paper_s2` (50 vs 50,
@@ -25,18 +26,19 @@ same three sizes (`envs/scale/flank_x10.yaml`, `flank_x100.yaml`).
   guard's message (`--no-memory-guard` lifts it; its model is the torch backend's).
 * `contacts`: one environment per size, played to its end under the random commander,
   with the torch contact search's stages timed apart: the dense mid-step distance pass
-  over all (Na, Nc) pairs of each engaged environment, and everything after it (the
-  sparse straight-line and exact substep stages on the candidate pairs it keeps). Reports
-  pairs, candidates and contacts per engaged step, and how the dense stage's time grows
-  with Na * Nc.
+  over all (Na, Nc) pairs of each engaged environment
+  (`swarm_marl.core.engagement.pairwise_sq_distances`), and the rest of the search
+  (`find_contacts` minus that pass: bounding boxes, the candidate test and the sparse
+  straight-line and exact substep stages). Reports pairs and contacts per engaged step,
+  and how the dense stage's time grows with Na * Nc.
 * `transfer`: the trained commander (`--run`, trained at 100 vs 50 on `paper_s1`), the
   heuristic and the random commander, unchanged, at every size (zero-shot), on the same
   episodes (seed 12345, the engine's default backend): elimination, leaks and return
   with bootstrap 95% intervals over episodes. Episodes per size: `--episodes 32 8 2`
   (x1, x10, x100); more at x100 need `--no-memory-guard`.
 
-Timings are wall-clock on whatever machine runs this; they are only comparable within
-one run.
+Timings are wall-clock, only comparable within one run; the result table (`--results`,
+CSV, one per part) records the hardware, torch version and thread count with the command.
 """
 
 from __future__ import annotations
@@ -53,7 +55,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from result_files import ROOT, default_results, hardware, write_results
+
+from swarm_marl.evaluation.intervals import mean_ci
+
 SCENARIOS = {
     ("s1", 1): "paper_s1",
     ("s1", 10): str(ROOT / "envs" / "scale" / "paper_s1_x10.yaml"),
@@ -76,14 +82,6 @@ def scenario_label(family: str, scale: int) -> str:
 
 def peak_rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: KiB
-
-
-def bootstrap_interval(values: np.ndarray, draws: int = 2_000, seed: int = 0):
-    """(mean, low, high): the mean and its percentile bootstrap 95% interval."""
-    rng = np.random.default_rng(seed)
-    index = rng.integers(0, len(values), size=(draws, len(values)))
-    low, high = np.quantile(values[index].mean(axis=1), [0.025, 0.975])
-    return float(values.mean()), float(low), float(high)
 
 
 # --------------------------------------------------------------------------- obs
@@ -216,21 +214,17 @@ def _contacts_case(scenario: str) -> dict:
     from swarm_marl.engine import SwarmEngagement
     from swarm_marl.sides.baselines import RandomCommander
 
-    record = {"dense_s": 0.0, "search_s": 0.0, "pairs": 0, "candidates": 0, "contacts": 0}
+    record = {"dense_s": 0.0, "search_s": 0.0, "pairs": 0, "contacts": 0}
     record["engaged_steps"] = 0
-    dense_stage, search = engagement._midpoint_candidates, engagement.find_contacts
+    dense_pass, search = engagement.pairwise_sq_distances, engagement.find_contacts
 
-    def timed_dense(adversary_path, commander_path, adversary_alive, commander_alive, envs, *a):
+    def timed_dense(*args, **kwargs):
         began = time.perf_counter()
-        found = dense_stage(
-            adversary_path, commander_path, adversary_alive, commander_alive, envs, *a
-        )
+        distances = dense_pass(*args, **kwargs)  # (E, Na, Nc): the engaged environments
         record["dense_s"] += time.perf_counter() - began
-        engaged = adversary_alive[envs].shape[0]
-        record["pairs"] += engaged * adversary_alive.shape[1] * commander_alive.shape[1]
-        record["candidates"] += found[0].numel()
+        record["pairs"] += distances.numel()
         record["engaged_steps"] += 1
-        return found
+        return distances
 
     def timed_search(*args, **kwargs):
         began = time.perf_counter()
@@ -239,7 +233,7 @@ def _contacts_case(scenario: str) -> dict:
         record["contacts"] += found[0].numel()
         return found
 
-    engagement._midpoint_candidates = timed_dense
+    engagement.pairwise_sq_distances = timed_dense
     engagement.find_contacts = timed_search
     try:
         engine = SwarmEngagement(scenario, num_envs=1, seed=SEED, overrides=["backend=torch"])
@@ -271,7 +265,7 @@ def contact_search(families, scales, threads) -> list[dict]:
                 row["dense_ms_per_engaged_step"] = 1e3 * row["dense_s"] / engaged
                 row["rest_ms_per_engaged_step"] = 1e3 * (row["search_s"] - row["dense_s"]) / engaged
                 row["dense_ns_per_pair"] = 1e9 * row["dense_s"] / max(row["pairs"], 1)
-                row["candidates_per_engaged_step"] = row["candidates"] / engaged
+                row["pairs_per_engaged_step"] = row["pairs"] / engaged
                 row["contacts_per_engaged_step"] = row["contacts"] / engaged
                 row["search_share_of_episode"] = row["search_s"] / row["episode_s"]
             rows.append(row)
@@ -323,7 +317,7 @@ def transfer(families, scales, run, episodes_per_scale, threads, guard) -> list[
                 if "per_episode" in result:
                     for metric in ("elimination", "leaks", "return"):
                         values = np.asarray(result["per_episode"][metric])
-                        mean, low, high = bootstrap_interval(values)
+                        mean, low, high = mean_ci(values, reps=2_000, seed=0)
                         row[metric] = {"mean": mean, "ci95": [low, high]}
                     row["steps"] = float(np.mean(result["per_episode"]["steps"]))
                     row["seconds"] = result["seconds"]
@@ -366,6 +360,11 @@ def main() -> None:
     parser.add_argument("--episodes", nargs="+", type=int, default=[32, 8, 2])
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
     parser.add_argument("--json", type=Path, help="also write the rows to this file")
+    parser.add_argument(
+        "--results",
+        type=Path,
+        help="result table (CSV; default: docs/results/scale/PART.csv)",
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -392,7 +391,9 @@ def main() -> None:
         )
     if args.json:
         meta = {"part": args.part, "cpu_count": os.cpu_count(), "torch": torch.__version__}
+        meta["hardware"] = hardware()
         args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
+    write_results(args.results or default_results("scale", args.part), rows)
 
 
 if __name__ == "__main__":

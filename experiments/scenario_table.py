@@ -2,30 +2,38 @@
 
 Usage:
 
-    python docs/experiments/scenario_table.py [--scenarios NAME ...] [--episodes 32]
+    python experiments/scenario_table.py [--scenarios NAME ...] [--episodes 32]
         [--run RUN_DIR [--run-label td3]] [--json out.json] [--markdown]
+        [--results docs/results/scenario_suite/scenario_table.csv]
 
 Every commander plays the same episodes of every scenario (`SwarmEngagement(name,
 num_envs=episodes, seed=seed)`, the scenario's scripted attackers, seed 12345 by default),
 exactly as `swarm-marl eval RUN --scenario NAME --episodes N --baselines` does, so each row
 can be checked against that command. Per commander: elimination and leak rates (per
 attacker) and the commander's return, each the mean over episodes with a percentile
-bootstrap 95% interval over episodes (2,000 resamples, numpy seed 0). The intervals are
-over episodes of one commander only: a trained row is one training seed.
+bootstrap 95% interval over episodes (2,000 resamples, seed 0,
+`swarm_marl.evaluation.intervals.mean_ci`). The intervals are over episodes of one
+commander only: a trained row is one training seed. The result table (`--results`, CSV)
+holds every row with the hardware and the command.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from result_files import default_results, write_results
+
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
+from swarm_marl.evaluation.intervals import mean_ci
 from swarm_marl.sides.baselines import COMMANDERS
 
 SUITE = (
@@ -41,19 +49,10 @@ SUITE = (
     "three_fronts",
     "gauntlet",
 )
-"""`paper_s1` as the reference row, then the issue-15 scenarios, easiest family first."""
+"""`paper_s1` as the reference row, then the suite's harder scenarios, easiest family first."""
 
 BOOTSTRAP_DRAWS = 2_000
 METRICS = ("elimination", "leaks", "return")
-
-
-def bootstrap_interval(values: np.ndarray, draws: int = BOOTSTRAP_DRAWS, seed: int = 0):
-    """(mean, low, high): the mean and its percentile bootstrap 95% interval."""
-    rng = np.random.default_rng(seed)
-    index = rng.integers(0, len(values), size=(draws, len(values)))
-    means = values[index].mean(axis=1)
-    low, high = np.quantile(means, [0.025, 0.975])
-    return float(values.mean()), float(low), float(high)
 
 
 def play(scenario: str, commander, episodes: int, seed: int) -> dict[str, np.ndarray]:
@@ -63,9 +62,9 @@ def play(scenario: str, commander, episodes: int, seed: int) -> dict[str, np.nda
         figures = play_episodes(engine, commander)
     attackers = figures.num_attackers
     return {
-        "elimination": (figures.eliminated / attackers).numpy(),
-        "leaks": (figures.leaked / attackers).numpy(),
-        "return": figures.returns.numpy(),
+        "elimination": (figures.eliminated / attackers).double().numpy(),
+        "leaks": (figures.leaked / attackers).double().numpy(),
+        "return": figures.returns.double().numpy(),
     }
 
 
@@ -74,7 +73,7 @@ def reproduce_command(scenario: str, label: str, run: str | None, episodes: int,
     common = f"--scenario {scenario} --episodes {episodes} --seed {seed}"
     if label in COMMANDERS:
         return (
-            f"python docs/experiments/scenario_table.py --scenarios {scenario} "
+            f"python experiments/scenario_table.py --scenarios {scenario} "
             f"--episodes {episodes} --seed {seed}"
         )
     return f"swarm-marl eval {run} {common} --baselines --json"
@@ -90,6 +89,12 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="also write every figure to this file")
     parser.add_argument("--markdown", action="store_true", help="print a markdown table")
     parser.add_argument("--threads", type=int, help="torch CPU threads (default: torch's)")
+    parser.add_argument(
+        "--results",
+        type=Path,
+        default=default_results("scenario_suite", "scenario_table"),
+        help="result table (CSV; default: %(default)s)",
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -111,7 +116,7 @@ def main() -> None:
             episodes = play(scenario, make_commander(), args.episodes, args.seed)
             row = {"scenario": scenario, "commander": label, "episodes": args.episodes}
             for metric in METRICS:
-                mean, low, high = bootstrap_interval(episodes[metric])
+                mean, low, high = mean_ci(episodes[metric], reps=BOOTSTRAP_DRAWS, seed=0)
                 row[metric] = {"mean": mean, "ci95": [low, high]}
             row["seconds"] = time.perf_counter() - start
             row["command"] = reproduce_command(scenario, label, args.run, args.episodes, args.seed)
@@ -138,6 +143,10 @@ def main() -> None:
     if args.json:
         payload = {"seed": args.seed, "episodes": args.episodes, "run": args.run, "rows": rows}
         args.json.write_text(json.dumps(payload, indent=2) + "\n")
+    table = [{**row, "row_command": row["command"], "seed": args.seed} for row in rows]
+    for row in table:
+        del row["command"]  # the file's `command` column is this script's invocation
+    write_results(args.results, table)
 
 
 if __name__ == "__main__":

@@ -9,9 +9,9 @@ from typing import Any
 
 from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario
 from swarm_marl.engine import COUNTER_KEYS, StepOutcome, SwarmEngagement
-from swarm_marl.envs.gymnasium_env import CommanderEnv
-from swarm_marl.envs.gymnasium_env import register as _register_gymnasium
 from swarm_marl.swarm_engagement_v0 import env, parallel_env, raw_env
+from swarm_marl.views.gymnasium_env import CommanderEnv
+from swarm_marl.views.gymnasium_env import register as _register_gymnasium
 
 __version__ = "0.2.0"
 
@@ -19,8 +19,8 @@ _register_gymnasium()
 
 
 def make_torchrl_env(*args: Any, **kwargs: Any):
-    """Native batched TorchRL env; see `swarm_marl.envs.torchrl_env.make_torchrl_env`."""
-    from swarm_marl.envs.torchrl_env import make_torchrl_env as make  # torchrl imports slowly
+    """Native batched TorchRL env; see `swarm_marl.views.torchrl_env.make_torchrl_env`."""
+    from swarm_marl.views.torchrl_env import make_torchrl_env as make  # torchrl imports slowly
 
     return make(*args, **kwargs)
 

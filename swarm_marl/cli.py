@@ -4,40 +4,48 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shlex
 import shutil
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import fields
 from pathlib import Path
 from typing import NoReturn
 
-import torch
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
 from swarm_marl.adversaries import available_strategies
-from swarm_marl.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
-from swarm_marl.bench import (
-    SCALE_FACTORS,
-    benchmark_compile,
-    benchmark_engine,
-    benchmark_pettingzoo,
-    benchmark_scale,
-    benchmark_stats,
-    benchmark_torchrl,
-)
+from swarm_marl.bench import SCALE_FACTORS, BenchOptions, bench_report
+from swarm_marl.bench.tables import BENCH_TARGETS, Block
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.evaluation import play_episodes
+from swarm_marl.evaluation import compare_commanders, play_episodes
+from swarm_marl.evaluation.tables import (
+    TextTable,
+    aggregate_tables,
+    figures_table,
+    scenario_figures,
+)
 from swarm_marl.files import FileWriteError
 from swarm_marl.paths import available_names
+from swarm_marl.selfplay.config import load_saved_selfplay_config, load_selfplay_config
+from swarm_marl.selfplay.loop import run_selfplay
+from swarm_marl.selfplay.tournament import gather_entrants, run_tournament
+from swarm_marl.sides.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
+from swarm_marl.train import load_run_config, train
 from swarm_marl.train.checkpoint import CheckpointError
-from swarm_marl.train.run_folder import RunFolderError
+from swarm_marl.train.config import (
+    is_selfplay_config,
+    load_saved_run_config,
+    training_curricula,
+)
+from swarm_marl.train.evaluation import learner_name, resolve_commander, resolve_entries
+from swarm_marl.train.multiseed import plan_seeds, train_seeds
+from swarm_marl.train.run_folder import RunFolderError, default_run_dir
 
 console = Console(width=max(120, Console().width))
 
@@ -96,48 +104,6 @@ def video_path(text: str) -> Path:
     return path
 
 
-def resolve_commander(name: str, seed: int = 0):
-    """(commander, per_unit): a baseline by name, or a trained policy from a checkpoint."""
-    if name in COMMANDERS:
-        return COMMANDERS[name](seed=seed), False
-    if name in PER_UNIT_CONTROLLERS:
-        return PER_UNIT_CONTROLLERS[name], True
-    path = Path(name.removeprefix("checkpoint:"))
-    if path.exists():
-        from swarm_marl.train.policy import load_policy
-
-        try:
-            return load_policy(path)[0], False
-        except (CheckpointError, ConfigError):
-            raise
-        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as exc:
-            # a file of the right format but with missing or malformed entries
-            raise CheckpointError(
-                f"{path}: not a usable policy or checkpoint ({type(exc).__name__}: {exc})"
-            ) from None
-    choices = ", ".join([*COMMANDERS, *PER_UNIT_CONTROLLERS])
-    raise ConfigError(f"commander: {name!r} is neither one of {choices} nor a checkpoint path")
-
-
-def _figures_table(title: str, rows: dict[str, dict[str, float]]) -> Table:
-    """Summary figures per commander; `title` and row names are plain text (escaped)."""
-    table = Table(title=escape(title))
-    columns = ("elimination_rate", "leak_rate", "clear_rate", "steps_to_clear", "return", "lost")
-    table.add_column("commander")
-    for column in columns:
-        table.add_column(column.replace("_", " "), justify="right")
-    for name, summary in rows.items():
-        cells = []
-        for column in columns:
-            value = summary[column]
-            percent = column.endswith("rate")
-            cells.append(
-                "-" if math.isnan(value) else f"{value:.0%}" if percent else f"{value:.2f}"
-            )
-        table.add_row(escape(name), *cells)
-    return table
-
-
 def adversary_spec(text: str | None) -> str | None:
     """`--adversary` as a driver spec: a strategy name, a spec, or a policy path."""
     if text is None or text.partition(":")[0] in ("scripted", "policy", "pool"):
@@ -159,8 +125,47 @@ def adversary_spec(text: str | None) -> str | None:
     )
 
 
+def _learning_overrides(args: argparse.Namespace) -> list[str]:
+    """`--side` / `--opponent` as run config overrides."""
+    learning = [f"side={args.side}"] if args.side else []
+    if args.opponent:
+        learning.append(f"opponent={adversary_spec(args.opponent) or args.opponent}")
+    return learning
+
+
+def _seeds_command(args: argparse.Namespace, root: Path) -> str:
+    """The command that continues a multi-seed job in `root` (the same command)."""
+    argv = ["swarm-marl", "train", args.curriculum, "--agent", args.agent]
+    for override in args.set:
+        argv += ["--set", override]
+    if args.side:
+        argv += ["--side", args.side]
+    if args.opponent:
+        argv += ["--opponent", args.opponent]
+    return shlex.join([*argv, "--seeds", str(args.seeds), "--run-dir", str(root)])
+
+
+def _table(text: TextTable) -> Table:
+    """A rich table of plain text (title, headers and cells escaped)."""
+    table = Table(title=escape(text.title))
+    for column in text.columns:
+        table.add_column(escape(column.header), justify=column.justify, no_wrap=column.no_wrap)
+    for row in text.rows:
+        table.add_row(*map(escape, row))
+    return table
+
+
+def _show(*blocks: Block) -> None:
+    for block in blocks:
+        console.print(_table(block) if isinstance(block, TextTable) else block)
+
+
+def _note(text: str) -> None:
+    Console(stderr=True).print(escape(text), soft_wrap=True)
+
+
 def _engine(args: argparse.Namespace, num_envs: int) -> SwarmEngagement:
-    """The engine a play / eval / render command asks for (scenario, seed, overrides)."""
+    """The engine a play / render command asks for (scenario, seed, overrides)."""
     return SwarmEngagement(
         args.scenario,
         num_envs=num_envs,
@@ -179,33 +184,21 @@ def _play(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     attackers = str(engine.specs["adversary"])
     title = f"{engine.config.name}: {args.commander} commander vs {attackers}"
-    console.print(_figures_table(title, {args.commander: figures.summary()}))
+    _show(figures_table(title, {args.commander: figures.summary()}))
     console.print(
         f"{args.episodes} episode(s) of {engine.num_commander_units} controlled vs "
         f"{engine.num_adversary_units} attackers, seed {args.seed}, "
         f"mean {figures.steps.mean():.1f} decision steps; wall time {elapsed:.2f} s"
     )
     if args.gif:
-        from swarm_marl.envs.render import write_video
+        from swarm_marl.views.render import write_video  # matplotlib (~1 s): only for --gif
 
         path = write_video(frames, args.gif)
         console.print(f"episode 0 written to {escape(str(path))} ({len(frames)} frames)")
     return 0
 
 
-def _learning_overrides(args: argparse.Namespace) -> list[str]:
-    """`--side` / `--opponent` as run config overrides."""
-    learning = [f"side={args.side}"] if args.side else []
-    if args.opponent:
-        learning.append(f"opponent={adversary_spec(args.opponent) or args.opponent}")
-    return learning
-
-
 def _train(args: argparse.Namespace) -> int:
-    from swarm_marl.train import load_run_config, train
-    from swarm_marl.train.config import load_saved_run_config
-    from swarm_marl.train.run_folder import default_run_dir
-
     if args.seeds is not None:
         return _train_seeds(args)
     learning = _learning_overrides(args)
@@ -231,19 +224,10 @@ def _train(args: argparse.Namespace) -> int:
     if result.interrupted:
         console.print(f"resume with: swarm-marl train --resume {escape(str(run_dir))}")
         return result.exit_code or 130
-    rows = {}
     stage = config.curriculum.stages[result.stage]
-    learner = "TD3" if config.side == "commander" else "TD3 attacker"
-    evaluations = {learner: result.last_eval, **result.baselines}
-    for name in stage.scenarios:
-        for who, figures in evaluations.items():
-            rows[f"{name}: {who}"] = {
-                key.split("/")[-1]: value
-                for key, value in figures.items()
-                if key.startswith(f"eval/{name}/")
-            }
+    evaluations = {learner_name(config.side): result.last_eval, **result.baselines}
     title = f"final evaluation (stage {stage.name}, {config.curriculum.eval_episodes} episodes)"
-    console.print(_figures_table(title, rows))
+    _show(figures_table(title, scenario_figures(evaluations, stage.scenarios)))
     console.print(
         f"{result.frames:,} frames, {result.updates:,} updates in {elapsed / 60:.1f} "
         f"min; reward curve: {run_dir / 'reward_curve.png'}"
@@ -251,296 +235,66 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _seeds_command(args: argparse.Namespace, root: Path) -> str:
-    """The command that continues a multi-seed job in `root` (the same command)."""
-    argv = ["swarm-marl", "train", args.curriculum, "--agent", args.agent]
-    for override in args.set:
-        argv += ["--set", override]
-    if args.side:
-        argv += ["--side", args.side]
-    if args.opponent:
-        argv += ["--opponent", args.opponent]
-    return shlex.join([*argv, "--seeds", str(args.seeds), "--run-dir", str(root)])
-
-
-def _seed_mode(folder: Path, total_frames: int) -> str:
-    """What a multi-seed job does with one seed's folder: new, skip, resume or restart."""
-    from swarm_marl.train.checkpoint import load_checkpoint
-    from swarm_marl.train.run_folder import holds_a_run
-
-    if not folder.is_dir() or not holds_a_run(folder):
-        return "new"
-    if not (folder / "checkpoint.pt").is_file():
-        return "restart"  # stopped before its first checkpoint: nothing to resume
-    finished = load_checkpoint(folder)["frames"] >= total_frames
-    return "skip" if finished and (folder / "policy.pt").is_file() else "resume"
-
-
 def _train_seeds(args: argparse.Namespace) -> int:
-    """Train seeds seed..seed+N-1 one after another in `DIR/seed<k>`, then evaluate them all.
-
-    Rerunning the same command continues the job: finished seeds are skipped, an
-    interrupted one resumes from its checkpoint, the rest start (`--overwrite` starts
-    every seed over instead).
-    """
-    from swarm_marl.files import atomic_write_text
-    from swarm_marl.train import load_run_config, train
-    from swarm_marl.train.run_folder import default_run_dir
-
+    """`train --seeds N`: `swarm_marl.train.multiseed.train_seeds`, its progress and tables."""
     if args.resume:
         raise ConfigError(
             "train --seeds: --resume continues one run folder; to continue a multi-seed "
             "job, rerun the same command with --run-dir DIR (finished seeds are skipped)"
         )
     overrides = [*args.set, *_learning_overrides(args)]
-    base = load_run_config(args.curriculum, args.agent, overrides)
-    seeds = [base.seed + index for index in range(args.seeds)]
-    root = (
-        Path(args.run_dir)
-        if args.run_dir
-        else default_run_dir(
-            base.curriculum.name, f"{base.agent.name}-{args.seeds}seeds", base.seed
-        )
-    )
-    command = _seeds_command(args, root)
+    job = plan_seeds(args.curriculum, args.agent, overrides, args.seeds, args.run_dir)
+    command = escape(_seeds_command(args, job.root))
     console.print(
-        f"multi-seed job: {escape(str(root))}  (seeds {seeds[0]}..{seeds[-1]}, "
-        f"{base.total_frames:,} frames each); continue it with: {escape(command)}",
+        f"multi-seed job: {escape(str(job.root))}  (seeds {job.seeds[0]}..{job.seeds[-1]}, "
+        f"{job.base.total_frames:,} frames each); continue it with: {command}",
         soft_wrap=True,
     )
-    folders = {}
-    for seed in seeds:
-        config = load_run_config(args.curriculum, args.agent, [*overrides, f"seed={seed}"])
-        folder = folders[seed] = root / f"seed{seed}"
-        mode = "restart" if args.overwrite else _seed_mode(folder, config.total_frames)
-        if mode == "skip":
-            console.print(
-                f"seed {seed}: finished in {escape(str(folder))}, skipped", soft_wrap=True
-            )
-            continue
-        console.print(f"seed {seed}: {mode} in {escape(str(folder))}", soft_wrap=True)
-        result = train(
-            config, folder, resume=mode == "resume", console=console, overwrite=mode == "restart"
-        )
-        if result.interrupted:
-            console.print(
-                f"seed {seed} stopped; continue the job with: {escape(command)}", soft_wrap=True
-            )
-            return result.exit_code or 130
-    payload = _evaluate_seeds(base, folders)
-    atomic_write_text(root / "evaluation.json", json.dumps(payload, indent=2) + "\n")
-    from swarm_marl.train.metrics import plot_seed_curves
 
-    levels = {
-        name: group["metrics"]["return"]["iqm"]
-        for name, group in payload.get("aggregate", {}).get("groups", {}).items()
-        if name in ("heuristic", "random")
-    }
-    label = f"{base.agent.name}, {len(folders)} seeds"
-    plot_seed_curves({label: list(folders.values())}, root / "reward_curves.png", levels)
+    def announce(seed: int, folder: Path, mode: str) -> None:
+        what = "finished in {}, skipped" if mode == "skip" else f"{mode} in {{}}"
+        console.print(f"seed {seed}: " + what.format(escape(str(folder))), soft_wrap=True)
+
+    result = train_seeds(job, overwrite=args.overwrite, console=console, on_seed=announce)
+    if result.stopped_seed is not None:
+        console.print(
+            f"seed {result.stopped_seed} stopped; continue the job with: {command}",
+            soft_wrap=True,
+        )
+        return result.exit_code
+    evaluation = result.evaluation
+    title = f"last stage {evaluation.stage}: {evaluation.episodes} episodes, seed {evaluation.seed}"
+    _show(figures_table(title, evaluation.results), *aggregate_tables(evaluation.aggregate))
     console.print(
-        f"evaluation of all seeds: {escape(str(root / 'evaluation.json'))}; curves of all "
-        f"seeds: {escape(str(root / 'reward_curves.png'))}",
+        f"evaluation of all seeds: {escape(str(result.files['evaluation']))}; curves of all "
+        f"seeds: {escape(str(result.files['curves']))}",
         soft_wrap=True,
     )
     return 0
 
 
-def _evaluate_seeds(base, folders: dict[int, Path]) -> dict:
-    """Every seed's policy next to the heuristic and random commanders on the last
-    stage's scenarios (its evaluation episodes and seed); prints the tables."""
-    from swarm_marl.train.evaluation import (
-        EVAL_SEED,
-        aggregate_groups,
-        baseline_episodes,
-        evaluate_episodes,
-        summarise,
-    )
-    from swarm_marl.train.policy import load_policy
-
-    stage = base.curriculum.stages[-1]
-    episodes = base.curriculum.eval_episodes
-    learner = "TD3" if base.side == "commander" else "TD3 attacker"
-    runs = {
-        f"seed{seed}": evaluate_episodes(
-            load_policy(folder, base.side)[0], stage, episodes, opponent=base.opponent
-        )
-        for seed, folder in folders.items()
-    }
-    groups = {learner: runs}
-    if base.side == "commander":
-        for name, figures in baseline_episodes(stage, episodes, opponent=base.opponent).items():
-            groups[name] = {name: figures}
-    aggregate = aggregate_groups(groups, side=base.side)
-    rows = {
-        f"{scenario}: {label}": summarise(figures, base.side)
-        for group in groups.values()
-        for label, per_scenario in group.items()
-        for scenario, figures in per_scenario.items()
-    }
-    title = f"last stage {stage.name}: {episodes} episodes, seed {EVAL_SEED}"
-    console.print(_figures_table(title, rows))
-    _print_aggregate(aggregate)
-    return {
-        "stage": stage.name,
-        "scenarios": list(stage.scenarios),
-        "episodes": episodes,
-        "seed": EVAL_SEED,
-        "runs": {f"seed{seed}": str(folder) for seed, folder in folders.items()},
-        "results": {name: _clean(summary) for name, summary in rows.items()},
-        "aggregate": aggregate,
-    }
-
-
-RUNS_GROUP = "runs"  # the aggregate's name for the trained runs given to `eval`
-BASELINE_NAMES = (*COMMANDERS, *PER_UNIT_CONTROLLERS)
-
-
-@dataclass
-class _Entry:
-    """One thing `eval` plays: a trained run or a baseline commander."""
-
-    label: str  # its key in the results (and row in the table)
-    group: str  # RUNS_GROUP for trained runs, the baseline's name otherwise
-    commander: object
-    per_unit: bool = False
-
-
-def _eval_entries(args: argparse.Namespace) -> list[_Entry]:
-    """Resolve every RUN (and --baselines) before anything is played.
-
-    A bare baseline name is the baseline even where a file or folder of that name
-    exists; such a path is evaluated when written `./heuristic` or `checkpoint:heuristic`.
-    """
-    names = list(args.runs)
-    if args.baselines:
-        names += [name for name in COMMANDERS if name not in names]
-    seen: set[str] = set()
-    for name in names:
-        if name in seen:
-            raise ConfigError(f"RUN {name!r} is given twice")
-        seen.add(name)
-    trained = [name for name in names if name not in BASELINE_NAMES]
-    entries = []
-    for name in names:
-        if name in BASELINE_NAMES:
-            if Path(name).exists():
-                note = f"note: {name} is the {name} baseline; write ./{name} for the path"
-                Console(stderr=True).print(escape(note), soft_wrap=True)
-            commander, per_unit = resolve_commander(name, args.seed)
-            entries.append(_Entry(name, name, commander, per_unit))
-        else:
-            if not Path(name.removeprefix("checkpoint:")).exists():
-                raise ConfigError(
-                    f"RUN {name!r}: no such file or folder (expected a run folder, a policy "
-                    f"or checkpoint file, or a baseline: {', '.join(BASELINE_NAMES)})"
-                )
-            label = "checkpoint" if len(trained) == 1 else name  # one run: today's key
-            entries.append(_Entry(label, RUNS_GROUP, resolve_commander(name, args.seed)[0]))
-    return entries
-
-
-def _interval_text(estimate: dict, percent: bool) -> str:
-    value = next(estimate[key] for key in ("iqm", "value", "mean") if key in estimate)
-    (low, high) = estimate["ci"]
-    if value is None or math.isnan(value):
-        return "-"
-    if percent:
-        return f"{100 * value:.0f}% [{100 * low:.0f}-{100 * high:.0f}]"
-    return f"{value:.2f} [{low:.2f}, {high:.2f}]"
-
-
-def _aggregate_table(title: str, aggregate: dict) -> Table:
-    """IQM [95% CI] per group and metric (steps to clear: the mean of cleared episodes;
-    the JSON output has `lost` too)."""
-    table = Table(title=escape(title))
-    columns = ("elimination_rate", "leak_rate", "clear_rate", "steps_to_clear", "return")
-    table.add_column("commander")
-    table.add_column("runs", justify="right")
-    for column in columns:
-        table.add_column(column.replace("_", " "), justify="right", no_wrap=True)
-    for name, group in aggregate["groups"].items():
-        cells = [
-            _interval_text(group["metrics"][column], column.endswith("rate")) for column in columns
-        ]
-        table.add_row(escape(name), str(group["runs"]), *cells)
-    return table
-
-
-def _comparison_table(aggregate: dict) -> Table | None:
-    """Each group against the baseline: the return IQM's difference and P(return >
-    baseline), with intervals; None without a baseline."""
-    groups = {name: g for name, g in aggregate["groups"].items() if "difference" in g}
-    if not groups:
-        return None
-    first = next(iter(groups.values()))["difference"]
-    metric, over = first["metric"], escape(first["over"])
-    table = Table(title=f"against {over} ({aggregate['method']['confidence']:.0%} intervals)")
-    table.add_column("commander")
-    table.add_column(f"{metric} - {over}", justify="right", no_wrap=True)
-    table.add_column(f"P({metric} > {over})", justify="right", no_wrap=True)
-    for name, group in groups.items():
-        table.add_row(
-            escape(name),
-            _interval_text(group["difference"], False),
-            _interval_text(group["probability_of_improvement"], False),
-        )
-    return table
-
-
-def _print_aggregate(aggregate: dict) -> None:
-    console.print(_aggregate_table(_aggregate_title(aggregate), aggregate))
-    comparison = _comparison_table(aggregate)
-    if comparison is not None:
-        console.print(comparison)
-
-
-def _aggregate_title(aggregate: dict) -> str:
-    method = aggregate["method"]
-    return (
-        f"IQM [{method['confidence']:.0%} interval] over runs, {method['episodes']} episodes "
-        f"each on {', '.join(method['scenarios'])} (stratified bootstrap)"
-    )
-
-
-def _clean(values: dict[str, float]) -> dict[str, float | None]:
-    return {key: (None if math.isnan(value) else value) for key, value in values.items()}
-
-
 def _eval(args: argparse.Namespace) -> int:
-    from swarm_marl.train.evaluation import aggregate_groups
-
-    entries = _eval_entries(args)
-    figures = {}
-    for entry in entries:  # each on a fresh engine with the same seed: the same episodes
-        engine = _engine(args, args.episodes)
-        figures[entry.label] = play_episodes(engine, entry.commander, per_unit=entry.per_unit)
-    rows = {label: episode_figures.summary() for label, episode_figures in figures.items()}
-    groups: dict[str, dict] = {}
-    for entry in entries:
-        groups.setdefault(entry.group, {})[entry.label] = {args.scenario: figures[entry.label]}
-    aggregate = aggregate_groups(groups)
-    several = len(groups.get(RUNS_GROUP, {})) > 1
-    if args.json:
-        payload = {
-            "scenario": args.scenario,
-            "episodes": args.episodes,
-            "seed": args.seed,
-            "results": {name: _clean(summary) for name, summary in rows.items()},
-            "aggregate": aggregate,
-        }
-        sys.stdout.write(json.dumps(payload, indent=2) + "\n")
-        return 0
-    console.print(
-        _figures_table(f"{args.scenario}: {args.episodes} episodes, seed {args.seed}", rows)
+    entries = resolve_entries(args.runs, baselines=args.baselines, seed=args.seed, on_note=_note)
+    comparison = compare_commanders(
+        entries,
+        args.scenario,
+        episodes=args.episodes,
+        seed=args.seed,
+        overrides=args.set,
+        adversary=adversary_spec(args.adversary),
     )
-    if several:
-        _print_aggregate(aggregate)
+    if args.json:
+        sys.stdout.write(json.dumps(comparison.payload(), indent=2) + "\n")
+        return 0
+    title = f"{args.scenario}: {args.episodes} episodes, seed {args.seed}"
+    _show(figures_table(title, comparison.results))
+    if comparison.several_runs:
+        _show(*aggregate_tables(comparison.aggregate))
     return 0
 
 
 def _render(args: argparse.Namespace) -> int:
-    from swarm_marl.envs.render import write_video
+    from swarm_marl.views.render import write_video  # matplotlib (~1 s): only when rendering
 
     commander, per_unit = resolve_commander(args.checkpoint, args.seed)
     engine = _engine(args, 1)
@@ -554,193 +308,15 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
-PHASES = {  # phase name -> column header
-    "simulation": "sim",
-    "dynamics": "dynamics",
-    "contact search": "contacts",
-    "contact resolution": "resolve",
-    "leak search": "leaks",
-    "bookkeeping": "books",
-}
-
-
-def _bench_engine(args: argparse.Namespace) -> None:
-    table = Table(title="engine decision step: per-unit controls, 10 substeps")
-    for column in ("case", "B", "env-steps/s", "ms/step", "ctrl ms", *PHASES.values()):
-        table.add_column(column, justify="left" if column == "case" else "right")
-    for backend in args.backends:
-        for worst in [False, True] if args.worst_case else [False]:
-            results = benchmark_engine(
-                args.scenario,
-                args.sizes,
-                args.steps,
-                worst_case=worst,
-                overrides=args.set,
-                backend=backend,
-            )
-            for result in results:
-                total = sum(result.phases.values()) or 1.0
-                shares = [f"{100 * result.phases.get(n, 0.0) / total:.0f}%" for n in PHASES]
-                table.add_row(
-                    result.case,
-                    str(result.num_envs),
-                    f"{result.env_steps_per_second:,.0f}",
-                    f"{result.ms_per_step:.2f}",
-                    f"{1e3 * result.controller_seconds / result.steps:.2f}",
-                    *shares,
-                )
-    console.print(table)
-    console.print(
-        "phase shares: the numba backend runs the whole simulation in one kernel call (sim); "
-        "the torch backend's phases are dynamics to books."
-    )
-
-
-def _bench_stats(args: argparse.Namespace) -> None:
-    table = Table(title="swarm statistics on random 1-3 blob swarms of 100 units (best of runs)")
-    columns = ("statistic", "B", "numba ms", "torch ms", "sklearn ms", "numba/sklearn")
-    columns += ("torch/sklearn", "sklearn ms, default threads", "fits/s numba")
-    for column in columns:
-        table.add_column(column, justify="left" if column == "statistic" else "right")
-    for row in benchmark_stats(args.stats_sizes):
-        note = (
-            ""
-            if row.sklearn_measured == row.num_envs
-            else f" (x{row.num_envs // row.sklearn_measured})"
-        )
-        table.add_row(
-            row.name,
-            str(row.num_envs),
-            f"{1e3 * row.numba_seconds:.3f}",
-            f"{1e3 * row.torch_seconds:.2f}",
-            f"{1e3 * row.sklearn_seconds:.1f}{note}",
-            f"{row.speedup:.0f}x",
-            f"{row.torch_speedup:.1f}x",
-            f"{1e3 * row.sklearn_default_seconds:.1f}{note}",
-            f"{row.num_envs / row.numba_seconds:,.0f}",
-        )
-    console.print(table)
-    console.print(
-        "sklearn columns: GaussianMixture / KMeans(n_init=1) looped over the batch, with one "
-        "thread (the reference backend's setting, fastest at this size) and with scikit-learn's "
-        "default threads; for large B the loop is timed on 64 swarms and scaled (xN)."
-    )
-
-
-def _bench_env(args: argparse.Namespace) -> None:
-    rows = benchmark_pettingzoo(args.scenario, actions=args.actions)
-    table = Table(title=f"PettingZoo step on {args.scenario} (B = 1, {args.actions} actions)")
-    for column in ("backend", "ms/step", "steps/s", "x paper pipeline"):
-        table.add_column(column, justify="left" if column == "backend" else "right")
-    paper = next(row for row in rows if row.name == "paper pipeline")
-    for row in rows:
-        table.add_row(
-            row.name,
-            f"{1e3 * row.seconds / row.steps:.3f}",
-            f"{row.env_steps_per_second:,.0f}",
-            f"{paper.seconds / row.seconds:.1f}x",
-        )
-    console.print(table)
-    console.print(
-        "paper pipeline: the torch engine with scikit-learn fitting every mixture and k-means "
-        "single-threaded (numpy + scikit-learn, as in the paper, which reports 25 ms)."
-    )
-    table = Table(
-        title=f"native TorchRL env on {args.scenario}: full decision step, {args.actions} actions"
-    )
-    for column in ("backend", "torch threads", "B", "env-steps/s", "ms/step", "memory MiB"):
-        table.add_column(column, justify="left" if column == "backend" else "right")
-    for backend in args.backends:
-        for row in benchmark_torchrl(
-            args.scenario,
-            args.env_sizes,
-            actions=args.actions,
-            backend=backend,
-            threads=args.torch_threads,
-        ):
-            table.add_row(
-                row.name,
-                str(row.torch_threads),
-                str(row.num_envs),
-                f"{row.env_steps_per_second:,.0f}",
-                f"{1e3 * row.seconds / row.steps:.2f}",
-                f"{row.memory_mib:.0f}",
-            )
-    console.print(table)
-    console.print(
-        "memory: growth of the process's resident set while building and running. torch "
-        "threads: torch's intra-op threads during the rows (default 1 beside the numba "
-        "kernels, whose own threads use the cores; --torch-threads N to choose)."
-    )
-
-
-def _bench_compile(args: argparse.Namespace) -> None:
-    times = benchmark_compile(args.scenario)
-    console.print(
-        f"numba kernels, fresh process to its first steps (B = 1 and 64): "
-        f"{times['cold']:.1f} s compiling into an empty cache, {times['cached']:.1f} s "
-        "with the cache it wrote (what every later process pays)"
-    )
-
-
-def _bench_scale(args: argparse.Namespace) -> None:
-    table = Table(title="engine cost per swarm size: full decision step, random group actions")
-    columns = ("scenario", "units", "backend", "B", "ms/step", "env-steps/s", "µs/unit-step")
-    for column in (*columns, "memory MiB", "guard MiB"):
-        table.add_column(column, justify="left" if column in ("scenario", "backend") else "right")
-    rows = benchmark_scale(
-        args.families or None, args.scales, args.scale_sizes, args.backends, args.steps
-    )
-    for row in rows:
-        if row.refused:  # the memory guard's message names the limit
-            table.add_row(row.scenario, "", row.backend, str(row.num_envs), "refused")
-            continue
-        table.add_row(
-            row.scenario,
-            f"{row.units:,}",
-            row.backend,
-            str(row.num_envs),
-            f"{row.ms_per_step:.2f}",
-            f"{row.env_steps_per_second:,.0f}",
-            f"{row.us_per_unit_step:.3f}",
-            f"{row.memory_mib:.0f}",
-            f"{row.estimate_mib:.0f}",
-        )
-    console.print(table)
-    console.print(
-        "µs/unit-step: time per unit and environment step (flat when cost grows linearly "
-        "with N); memory: peak resident set of the row's own process over its size before "
-        "building the engine; guard: the engine's memory estimate; refused: over the guard's "
-        "limit (SWARM_MARL_MEMORY_LIMIT_GB)."
-    )
-
-
-BENCH_TARGETS = {
-    "compile": _bench_compile,
-    "engine": _bench_engine,
-    "stats": _bench_stats,
-    "env": _bench_env,
-    "scale": _bench_scale,
-}
-BENCH_ALL = ("compile", "engine", "stats", "env")
-"""What `swarm-marl bench` runs with no target (`scale` takes minutes: ask for it)."""
-
-
 def _bench(args: argparse.Namespace) -> int:
-    console.print(
-        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads; "
-        "engine rows time engine.step_controls only (controllers apart)"
-    )
-    names = BENCH_ALL if args.target == "all" else (args.target,)
-    targets = {name: BENCH_TARGETS[name] for name in names}
-    for run in targets.values():
-        run(args)
+    names = {field.name for field in fields(BenchOptions)} - {"overrides"}
+    options = BenchOptions(overrides=args.set, **{name: getattr(args, name) for name in names})
+    for block in bench_report([args.target], options):
+        _show(block)
     return 0
 
 
 def _list(args: argparse.Namespace) -> int:
-    from swarm_marl.train.config import is_selfplay_config, training_curricula
-
     lines = {
         "scenarios:  ": available_names("envs"),
         "strategies: ": available_strategies(),
@@ -755,10 +331,6 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def _selfplay(args: argparse.Namespace) -> int:
-    from swarm_marl.selfplay.config import load_saved_selfplay_config, load_selfplay_config
-    from swarm_marl.selfplay.loop import run_selfplay
-    from swarm_marl.train.run_folder import default_run_dir
-
     if args.resume:
         if args.config is not None or args.run_dir is not None:
             raise ConfigError("selfplay --resume DIR takes no CONFIG or --run-dir (DIR has both)")
@@ -785,8 +357,6 @@ def _selfplay(args: argparse.Namespace) -> int:
 
 
 def _tournament(args: argparse.Namespace) -> int:
-    from swarm_marl.selfplay.tournament import gather_entrants, run_tournament
-
     if args.scripted is None:
         scripted: list[str] = []
     elif args.scripted == "all":
@@ -820,6 +390,10 @@ def _tournament(args: argparse.Namespace) -> int:
     return 0
 
 
+def _overrides(parser: argparse.ArgumentParser, help: str | None = None) -> None:
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help=help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _ArgumentParser(prog="swarm-marl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -835,13 +409,7 @@ def build_parser() -> argparse.ArgumentParser:
     play.add_argument("--adversary", default=None, help="strategy name (default: the scenario's)")
     play.add_argument("--episodes", type=positive_int, default=1, help="episodes, run as one batch")
     play.add_argument("--seed", type=seed_int, default=0)
-    play.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="scenario override, e.g. engagement.kill_probability=0.5",
-    )
+    _overrides(play, "scenario override, e.g. engagement.kill_probability=0.5")
     play.add_argument(
         "--gif", type=video_path, default=None, metavar="FILE", help="write episode 0 (.gif/.mp4)"
     )
@@ -876,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--worst-case", action="store_true", help="also time swarms that overlap for the whole run"
     )
-    bench.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _overrides(bench)
     bench.add_argument(
         "--families",
         nargs="+",
@@ -905,13 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = sub.add_parser("train", help="train the TD3 commander through a curriculum")
     train.add_argument("curriculum", nargs="?", default="quick", help="name or YAML path")
     train.add_argument("--agent", default="td3", help="agent preset name or YAML path")
-    train.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="run config override, e.g. total_frames=20000",
-    )
+    _overrides(train, "run config override, e.g. total_frames=20000")
     train.add_argument("--run-dir", default=None, help="run folder (default: runs/<name>-...)")
     train.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
     train.add_argument(
@@ -959,7 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--episodes", type=positive_int, default=32)
     evaluate.add_argument("--adversary", default=None, help="strategy name (default: scenario's)")
     evaluate.add_argument("--seed", type=seed_int, default=12_345)
-    evaluate.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _overrides(evaluate)
     evaluate.add_argument("--baselines", action="store_true", help="also heuristic and random")
     evaluate.add_argument(
         "--json",
@@ -975,7 +537,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", type=video_path, required=True, help="FILE.gif or FILE.mp4")
     render.add_argument("--adversary", default=None)
     render.add_argument("--seed", type=seed_int, default=0)
-    render.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _overrides(render)
     render.set_defaults(func=_render)
 
     listing = sub.add_parser("list", help="list shipped scenarios, strategies, commanders")
@@ -985,13 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     selfplay.add_argument(
         "config", nargs="?", default=None, help="self-play config name or YAML path"
     )
-    selfplay.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="self-play config override, e.g. generations=3",
-    )
+    _overrides(selfplay, "self-play config override, e.g. generations=3")
     selfplay.add_argument("--run-dir", default=None, help="run folder (default: runs/...)")
     selfplay.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
     selfplay.set_defaults(func=_selfplay)
@@ -1014,7 +570,7 @@ def build_parser() -> argparse.ArgumentParser:
     tournament.add_argument("--episodes", type=positive_int, default=32)
     tournament.add_argument("--seed", type=seed_int, default=12_345)
     tournament.add_argument("--scenario", default="paper_s1")
-    tournament.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    _overrides(tournament)
     tournament.add_argument("--out", default="tournament", help="output folder")
     tournament.set_defaults(func=_tournament)
     return parser

@@ -14,8 +14,8 @@ from typing import Any
 
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from swarm_marl.envs import pettingzoo_env as _page
-from swarm_marl.envs.pettingzoo_env import CheckedActionWrapper, SwarmEngagementEnv
+from swarm_marl.views import pettingzoo_env as _page
+from swarm_marl.views.pettingzoo_env import CheckedActionWrapper, SwarmEngagementEnv
 
 __doc__ = f"{__doc__}\n{_page.__doc__}"
 

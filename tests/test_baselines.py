@@ -3,7 +3,7 @@
 import torch
 
 from swarm_marl import SwarmEngagement
-from swarm_marl.baselines import COMMANDERS, HeuristicCommander, RandomCommander
+from swarm_marl.sides.baselines import COMMANDERS, HeuristicCommander, RandomCommander
 
 
 def episode_figures(scenario, commander, num_envs=48, seed=1):

@@ -32,9 +32,9 @@ def test_unknown_scenario_exit_code_2(capsys):
 
 
 def test_bench_runs_small(capsys, monkeypatch):
-    import swarm_marl.bench as bench
+    import swarm_marl.bench.compile_time as compile_time
 
-    monkeypatch.setattr(bench, "_FIRST_STEP", "print(0.25)")  # a real cold compile takes ~1 min
+    monkeypatch.setattr(compile_time, "_FIRST_STEP", "print(0.25)")  # a real cold compile takes ~1 min
     argv = ["bench", "--sizes", "1", "2", "--steps", "3", "--worst-case", "--env-sizes", "2"]
     assert main([*argv, "--stats-sizes", "1"]) == 0
     out = " ".join(capsys.readouterr().out.split())
@@ -220,7 +220,7 @@ def test_key_errors_from_loading_a_policy_are_one_line(tmp_path, capsys, monkeyp
     def broken(path):
         raise KeyError("rng")
 
-    monkeypatch.setattr("swarm_marl.train.policy.load_policy", broken)
+    monkeypatch.setattr("swarm_marl.train.evaluation.load_policy", broken)
     path = tmp_path / "checkpoint.pt"
     path.write_bytes(b"")
     assert main(["eval", str(path)]) == 2

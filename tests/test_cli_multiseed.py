@@ -14,6 +14,7 @@ from swarm_marl.train import TrainResult, load_checkpoint
 from swarm_marl.train import loop as train_loop
 from swarm_marl.train.config import StageConfig
 from swarm_marl.train.evaluation import evaluate_baselines
+from swarm_marl.train.multiseed import SeedEvaluation
 
 # A tiny job: 20 vs 10 units, 6 decision steps, 128 frames of which the first 64 random.
 SMALL = ["commander.spawn.0.count=20", "adversary.spawn.0.count=10", "max_cycles=6"]
@@ -260,6 +261,10 @@ def test_seeds_with_resume_is_an_error(tmp_path, capsys):
     assert "rerun the same command with --run-dir DIR" in capsys.readouterr().out
 
 
+def _no_evaluation(base, folders) -> SeedEvaluation:
+    return SeedEvaluation("only", ["paper_easy"], 0, 0, dict(folders), {}, {})
+
+
 def test_seed_folders_new_restart_and_overwrite(tmp_path, monkeypatch, capsys):
     """Which seeds start, restart or resume (training itself replaced by a recorder)."""
     calls = []
@@ -268,8 +273,8 @@ def test_seed_folders_new_restart_and_overwrite(tmp_path, monkeypatch, capsys):
         calls.append((config.seed, Path(folder).name, resume, overwrite))
         return TrainResult(0, 0, 0)
 
-    monkeypatch.setattr("swarm_marl.train.train", fake_train)
-    monkeypatch.setattr("swarm_marl.cli._evaluate_seeds", lambda base, folders: {})
+    monkeypatch.setattr("swarm_marl.train.multiseed.train", fake_train)
+    monkeypatch.setattr("swarm_marl.train.multiseed.evaluate_seeds", _no_evaluation)
     curriculum = tmp_path / "tiny.yaml"
     curriculum.write_text(CURRICULUM)
     run_dir = tmp_path / "job"

@@ -194,7 +194,7 @@ def test_warm_start_moves_each_group_with_its_units():
     controller = engine.group_controller
     shift = torch.tensor([0.05, -0.02])  # every unit moves, and group 1 loses its units
     features = controller.features(engine.commander_state) + shift
-    labels = controller._memory["commander"][1]
+    labels = controller.memory["commander"][1]
     alive = engine.commander_alive & ~((labels == 1) & (torch.arange(2)[:, None] == 1))
     init, warm = controller.warm_start("commander", first.group_count, features, alive)
     assert warm.all()
@@ -204,7 +204,7 @@ def test_warm_start_moves_each_group_with_its_units():
             if members.any():
                 expected = features[env][members].mean(0)
             else:  # no unit left: the old centroid
-                expected = controller._memory["commander"][0][env, group]
+                expected = controller.memory["commander"][0][env, group]
             torch.testing.assert_close(init[env, group], expected)
 
 
@@ -213,7 +213,7 @@ def test_a_bad_adversary_action_leaves_the_commander_groups_alone():
     engine = SwarmEngagement(scenario, num_envs=1, seed=0, adversary_strategy="external")
     action = action_for(engine, 2, [(0.0, 0.0, 1.0, 0.01)] * 2)
     engine.step(action, action)
-    before = engine.group_controller._memory["commander"][0].clone()
+    before = engine.group_controller.memory["commander"][0].clone()
     with pytest.raises(ValueError, match="adversary"):
         engine.step(action, torch.full_like(action, float("nan")))
-    assert torch.equal(engine.group_controller._memory["commander"][0], before)
+    assert torch.equal(engine.group_controller.memory["commander"][0], before)

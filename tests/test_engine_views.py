@@ -8,8 +8,8 @@ import torch
 from tensordict import TensorDict
 
 from swarm_marl import SwarmEngagement
-from swarm_marl.envs.torchrl_env import make_torchrl_env
 from swarm_marl.stats import get_backend
+from swarm_marl.views.torchrl_env import make_torchrl_env
 
 
 def action_with_groups(engine: SwarmEngagement, groups: int, seed: int = 0) -> torch.Tensor:

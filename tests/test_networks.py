@@ -6,8 +6,8 @@ import pytest
 import torch
 
 from swarm_marl.config import load_scenario
-from swarm_marl.networks import ObservationEncoder
-from swarm_marl.observation import observation_size
+from swarm_marl.core.observation_layout import observation_size
+from swarm_marl.sides.networks import ObservationEncoder
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -19,7 +19,7 @@ def test_encoder_rescales_the_documented_fields(layout, k):
     encoder = ObservationEncoder(cfg)
     size = observation_size(cfg)
     assert encoder.size == size
-    # The paper part (module docs of swarm_marl.observation): 2K blocks of
+    # The paper part (module docs of swarm_marl.engine.observation): 2K blocks of
     # [μx, μy, σxx, σxy, σyx, σyy], written out here independently of the layout code.
     scale, is_cov = torch.ones(size), torch.zeros(size, dtype=torch.bool)
     for block in range(2 * k):
@@ -43,7 +43,7 @@ def test_encoder_rescales_the_documented_fields(layout, k):
 def test_critic_layer_norm_normalises_every_hidden_layer(layer_norm):
     from torch import nn
 
-    from swarm_marl.networks import CriticNetwork
+    from swarm_marl.sides.networks import CriticNetwork
 
     cfg = load_scenario("paper_s1")
     torch.manual_seed(0)

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from swarm_marl import SwarmEngagement
-from swarm_marl.observation import observation_bounds, observation_size
+from swarm_marl.core.observation_layout import observation_bounds, observation_size
 from swarm_marl.paths import available_names
 
 SCENARIOS = available_names("envs")

@@ -6,7 +6,7 @@ import torch
 from swarm_marl import SwarmEngagement
 from swarm_marl.config import load_scenario
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.observation import (
+from swarm_marl.engine.observation import (
     MIXTURE_FIELDS,
     MOTION_FIELDS,
     SwarmObserver,

@@ -11,12 +11,12 @@ import torch
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import swarm_marl
-from swarm_marl.baselines import COMMANDERS
 from swarm_marl.config import ConfigError, load_scenario
-from swarm_marl.drivers import PoolDriver
 from swarm_marl.evaluation import play_episodes
-from swarm_marl.opponents import FrozenPolicy, parse_side_spec
-from swarm_marl.snapshots import load_policy_file, save_policy, state_dict_hash
+from swarm_marl.sides.baselines import COMMANDERS
+from swarm_marl.sides.drivers import PoolDriver
+from swarm_marl.sides.policies import FrozenPolicy, parse_side_spec
+from swarm_marl.sides.policy_files import load_policy_file, save_policy, state_dict_hash
 from swarm_marl.train import load_run_config
 from swarm_marl.train.builders import make_actor
 

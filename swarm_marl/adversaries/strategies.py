@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from pydantic import Field
 
@@ -16,6 +17,8 @@ from swarm_marl.adversaries.base import (
 from swarm_marl.adversaries.steering import heading_of, steer, unit_vectors
 from swarm_marl.core.geometry import POSITION, masked_centroid
 from swarm_marl.core.rng import BatchRandom
+from swarm_marl.kernels import strategies as kernels
+from swarm_marl.kernels.parallel import runs_parallel
 
 
 class CruiseParams(StrategyParams):
@@ -32,10 +35,8 @@ class Direct(AttackStrategy):
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
         if view.backend == "numba":
-            from swarm_marl.kernels import strategies as kernels
-
             own, asset = view.own.numpy(), view.asset.double().numpy()
-            limits, parallel = kernels.steering_params(view.limits), len(own) >= 8
+            limits, parallel = kernels.steering_params(view.limits), runs_parallel(len(own))
             return torch.from_numpy(
                 kernels.direct(own, asset, p.speed, p.turn_gain, limits, parallel)
             )
@@ -58,10 +59,8 @@ class Spread(AttackStrategy):
     def controls(self, view: EngagementView, rng: BatchRandom) -> torch.Tensor:
         p = self.params
         if view.backend == "numba":
-            from swarm_marl.kernels import strategies as kernels
-
             own, asset = view.own.numpy(), view.asset.double().numpy()
-            limits, parallel = kernels.steering_params(view.limits), len(own) >= 8
+            limits, parallel = kernels.steering_params(view.limits), runs_parallel(len(own))
             controls = kernels.spread(
                 own, view.own_alive.numpy(), asset, p.speed, p.turn_gain, p.front_width,
                 p.converge_distance, limits, parallel,
@@ -208,3 +207,16 @@ class Zigzag(AttackStrategy):
         swing = p.amplitude * torch.sin(2 * math.pi * view.time[:, None] / p.period + self.phase)
         heading = view.heading_to_asset() + swing
         return steer(view.own, heading, p.speed, view.limits, p.turn_gain)
+
+
+def strategy_kernel(strategy: AttackStrategy) -> tuple[int, object] | None:
+    """(kind, float64 (4,) `[speed, turn gain, front width, converge distance]`) of a
+    built-in `direct` or `spread` strategy object, for the numba backend's one-kernel
+    step; None for any other (subclasses too: they may steer otherwise)."""
+    p = strategy.params
+    if type(strategy) is Direct:
+        return kernels.DIRECT, np.array([p.speed, p.turn_gain, 0.0, 0.0])
+    if type(strategy) is Spread:
+        settings = [p.speed, p.turn_gain, p.front_width, p.converge_distance]
+        return kernels.SPREAD, np.array(settings)
+    return None

@@ -279,7 +279,7 @@ class ObservationConfig(Section):
 
     layout: Literal["extended", "paper"] = "extended"
     """`paper`: the 36 numbers; `extended`: those, then weights, alive fractions, time left
-    and per-component motion (see `swarm_marl.observation`)."""
+    and per-component motion (see `swarm_marl.engine.observation`)."""
     n_components: Annotated[int, Field(ge=1, le=8)] = 3
     tol: PositiveFloat = 0.01
     max_iter: Annotated[int, Field(ge=1, le=1000)] = 100

@@ -9,6 +9,9 @@ import torch
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.core.spawn import SpawnDistribution
 
+SIDES = ("commander", "adversary")
+"""The two sides of an engagement, in the order every pair of them is written."""
+
 
 class Side:
     """A swarm's (B, N, 5) unit states, (B, N) alive mask, spawn and decoding stream.

@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from swarm_marl.kernels.parallel import batch_driver
 from swarm_marl.kernels.rng import normal_fill
 from swarm_marl.kernels.stats import kmeans_env
 
@@ -138,34 +139,8 @@ def _decode_env(
     return (k if alive_count > 0 else 0), requested
 
 
-@njit(cache=True)
-def _decode_serial(
-    action,
-    state,
-    alive,
-    memory,
-    labels_memory,
-    count_memory,
-    keys,
-    counters,
-    params,
-    controls,
-    slots,
-    means,
-    stds,
-    cold,
-    formed,
-    requested,
-):
-    for b in range(state.shape[0]):
-        formed[b], requested[b] = _decode_env(
-            action[b], state[b], alive[b], memory[b], labels_memory[b], count_memory[b:b + 1],
-            keys[b], counters[b], params, controls[b], slots[b], means[b], stds[b], cold[b:b + 1],
-        )  # fmt: skip
-
-
-@njit(cache=True, parallel=True)
-def _decode_parallel(
+@batch_driver(cache=True)
+def _decode_batch(
     action,
     state,
     alive,
@@ -191,5 +166,5 @@ def _decode_parallel(
 
 
 def decode(*args, parallel: bool) -> None:
-    """Run `_decode_env` over the batch (arguments in `_decode_serial`'s order)."""
-    (_decode_parallel if parallel else _decode_serial)(*args)
+    """Run `_decode_env` over the batch (arguments in `_decode_batch`'s order)."""
+    _decode_batch(*args, parallel=parallel)

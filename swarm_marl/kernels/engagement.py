@@ -18,11 +18,11 @@ draw in both backends.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from numba import njit, prange
 
 from swarm_marl.kernels.dynamics import DT, SUBSTEPS, rollout_side
+from swarm_marl.kernels.parallel import batch_driver, parallel_chunks
 from swarm_marl.kernels.rng import uniform_at
 
 # Packed engagement parameters: the order of `engagement_params`.
@@ -369,19 +369,8 @@ def _simulate_chunk(
         )  # fmt: skip
 
 
-@njit(cache=True)
-def _simulate_serial(
-    c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts,
-    c_out, a_out, c_alive_out, a_alive_out, chunks,
-):  # fmt: skip
-    _simulate_chunk(
-        0, c_state.shape[0], c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng,
-        keys, counters, counts, c_out, a_out, c_alive_out, a_alive_out,
-    )  # fmt: skip
-
-
-@njit(cache=True, parallel=True)
-def _simulate_parallel(
+@batch_driver(cache=True)
+def _simulate_batch(
     c_state, a_state, c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts,
     c_out, a_out, c_alive_out, a_alive_out, chunks,
 ):  # fmt: skip
@@ -392,12 +381,6 @@ def _simulate_parallel(
             c_alive, a_alive, c_ctrl, a_ctrl, params, eng, keys, counters, counts, c_out, a_out,
             c_alive_out, a_alive_out,
         )  # fmt: skip
-
-
-def parallel_chunks(num_envs: int) -> int:
-    """Blocks of environments a parallel driver hands out: a few per thread (balance),
-    each with its scratch arrays allocated once."""
-    return max(1, min(num_envs, 4 * numba.get_num_threads()))
 
 
 def simulate(
@@ -426,9 +409,8 @@ def simulate(
     """
     if out is None:
         out = (c_state, a_state, c_alive, a_alive)
-    run = _simulate_parallel if parallel else _simulate_serial
     chunks = parallel_chunks(c_state.shape[0]) if parallel else 1
-    run(
+    _simulate_batch(
         c_state, a_state, c_alive, a_alive, c_controls, a_controls, params, eng, keys,
-        counters, counts, *out, chunks,
+        counters, counts, *out, chunks, parallel=parallel,
     )  # fmt: skip

@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from swarm_marl.kernels.parallel import batch_driver
 from swarm_marl.kernels.stats import START_COLD, START_RESPONSIBILITIES, fit_gmm_env
 
 KEEP, COLD, WARM = 0, 1, 2
@@ -174,38 +175,8 @@ def _observe_env(
     _vector(other, own, time_left[b], extended, low, high, obs_a[b])
 
 
-@njit(cache=True)
-def _observe_serial(
-    c_state,
-    c_alive,
-    a_state,
-    a_alive,
-    modes,
-    c_prev,
-    a_prev,
-    keys,
-    counters,
-    time_left,
-    params,
-    low,
-    high,
-    fits_c,
-    fits_a,
-    obs_c,
-    obs_a,
-    ll,
-    converged,
-    fractions,
-):
-    for b in range(c_state.shape[0]):
-        _observe_env(
-            b, c_state, c_alive, a_state, a_alive, modes, c_prev, a_prev, keys, counters,
-            time_left, params, low, high, fits_c, fits_a, obs_c, obs_a, ll, converged, fractions,
-        )  # fmt: skip
-
-
-@njit(cache=True, parallel=True)
-def _observe_parallel(
+@batch_driver(cache=True)
+def _observe_batch(
     c_state,
     c_alive,
     a_state,
@@ -236,4 +207,4 @@ def _observe_parallel(
 
 def observe(*args, parallel: bool) -> None:
     """Run `_observe_env` over the batch (arguments in its order; see `NumbaObserver`)."""
-    (_observe_parallel if parallel else _observe_serial)(*args)
+    _observe_batch(*args, parallel=parallel)

@@ -25,6 +25,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from swarm_marl.kernels.parallel import batch_driver
 from swarm_marl.kernels.rng import uniform_at
 
 START_COLD = 0
@@ -347,8 +348,8 @@ def kmeans_env(
     return n_iter, inertia
 
 
-@njit(**_OPTIONS)
-def _kmeans_serial(
+@batch_driver(**_OPTIONS)
+def _kmeans_batch(
     points,
     k,
     alive,
@@ -363,42 +364,7 @@ def _kmeans_serial(
     inertia_out,
     n_iter_out,
 ):
-    """`kmeans_env` over the environments in turn."""
-    for b in range(points.shape[0]):
-        n_iter, inertia = kmeans_env(
-            points[b],
-            k[b],
-            alive[b],
-            init[b],
-            warm[b],
-            keys[b],
-            counters[b],
-            tol,
-            max_iter,
-            labels_out[b],
-            centroids_out[b],
-        )
-        n_iter_out[b] = n_iter
-        inertia_out[b] = inertia
-
-
-@njit(parallel=True, **_OPTIONS)
-def _kmeans_parallel(
-    points,
-    k,
-    alive,
-    init,
-    warm,
-    keys,
-    counters,
-    tol,
-    max_iter,
-    labels_out,
-    centroids_out,
-    inertia_out,
-    n_iter_out,
-):
-    """`kmeans_env` over the environments, spread over numba's threads."""
+    """`kmeans_env` over the environments (in parallel: spread over numba's threads)."""
     for b in prange(points.shape[0]):
         n_iter, inertia = kmeans_env(
             points[b],
@@ -440,8 +406,7 @@ def kmeans(
     keys / counters (B,) int64, not advanced); labels_out (B, N) int64; centroids_out
     (B, K_max, D) float; inertia_out (B,) float; n_iter_out (B,) int64 per environment.
     """
-    driver = _kmeans_parallel if parallel else _kmeans_serial
-    driver(
+    _kmeans_batch(
         points,
         k,
         alive,
@@ -455,6 +420,7 @@ def kmeans(
         centroids_out,
         inertia_out,
         n_iter_out,
+        parallel=parallel,
     )
     return int(n_iter_out.max()) if len(n_iter_out) else 0
 
@@ -755,8 +721,8 @@ def fit_gmm_env(
     return n_iter, mean_ll, converged
 
 
-@njit(**_OPTIONS)
-def _fit_gmm_serial(
+@batch_driver(**_OPTIONS)
+def _fit_gmm_batch(
     points,
     alive,
     tol,
@@ -776,52 +742,7 @@ def _fit_gmm_serial(
     resp_out,
     n_iter_out,
 ):
-    """`fit_gmm_env` over the environments in turn."""
-    for b in range(points.shape[0]):
-        max_iter = max_iter_cold if start[b] == START_COLD else max_iter_warm
-        n_iter, mean_ll, converged = fit_gmm_env(
-            points[b],
-            alive[b],
-            tol,
-            max_iter,
-            reg_covar,
-            start[b],
-            init_resp[b],
-            init_params[b],
-            keys[b],
-            counters[b],
-            weights_out[b],
-            means_out[b],
-            cov_out[b],
-            resp_out[b],
-        )
-        n_iter_out[b] = n_iter
-        mean_ll_out[b] = mean_ll
-        converged_out[b] = converged
-
-
-@njit(parallel=True, **_OPTIONS)
-def _fit_gmm_parallel(
-    points,
-    alive,
-    tol,
-    max_iter_cold,
-    max_iter_warm,
-    reg_covar,
-    start,
-    init_resp,
-    init_params,
-    keys,
-    counters,
-    weights_out,
-    means_out,
-    cov_out,
-    mean_ll_out,
-    converged_out,
-    resp_out,
-    n_iter_out,
-):
-    """`fit_gmm_env` over the environments, spread over numba's threads."""
+    """`fit_gmm_env` over the environments (in parallel: spread over numba's threads)."""
     for b in prange(points.shape[0]):
         max_iter = max_iter_cold if start[b] == START_COLD else max_iter_warm
         n_iter, mean_ll, converged = fit_gmm_env(
@@ -876,8 +797,7 @@ def fit_gmm(
     (B, K, 2), cov_out (B, K, 2, 2), mean_ll_out (B,) float; converged_out (B,) bool;
     resp_out (B, N, K) float; n_iter_out (B,) int64 EM iterations per environment.
     """
-    driver = _fit_gmm_parallel if parallel else _fit_gmm_serial
-    driver(
+    _fit_gmm_batch(
         points,
         alive,
         float(tol),
@@ -896,5 +816,6 @@ def fit_gmm(
         converged_out,
         resp_out,
         n_iter_out,
+        parallel=parallel,
     )
     return int(n_iter_out.max()) if len(n_iter_out) else 0

@@ -25,6 +25,7 @@ from swarm_marl.kernels.decode import _decode_env
 from swarm_marl.kernels.dynamics import SUBSTEPS
 from swarm_marl.kernels.engagement import RANDOM_STREAMS, _side_scratch, _simulate_env
 from swarm_marl.kernels.observe import COLD, COLD_DRAWS, _observe_env
+from swarm_marl.kernels.parallel import batch_driver
 from swarm_marl.kernels.strategies import DIRECT, _direct_env, _spread_env
 
 # Columns of the counts (`engine.STEP_COUNTERS`): COUNT_COLUMNS, then these.
@@ -127,14 +128,8 @@ def _step_chunk(first, last, decoding, steering, simulation, bookkeeping, observ
             _observe_step_env(b, decoding, simulation, bookkeeping, observation)
 
 
-@njit(cache=True)
-def _step_serial(decoding, steering, simulation, bookkeeping, observation, chunks) -> None:
-    num_envs = decoding[1].shape[0]
-    _step_chunk(0, num_envs, decoding, steering, simulation, bookkeeping, observation)
-
-
-@njit(cache=True, parallel=True)
-def _step_parallel(decoding, steering, simulation, bookkeeping, observation, chunks) -> None:
+@batch_driver(cache=True)
+def _step_batch(decoding, steering, simulation, bookkeeping, observation, chunks) -> None:
     num_envs = decoding[1].shape[0]
     for chunk in prange(chunks):
         first, last = chunk * num_envs // chunks, (chunk + 1) * num_envs // chunks
@@ -151,15 +146,16 @@ def step(
 ) -> None:
     """Run `_step_env` over the batch; `chunks` > 1: blocks of environments in parallel.
 
-    decoding: `_decode_serial`'s arguments (the commander's); steering: (strategy kind,
+    decoding: `_decode_batch`'s arguments (the commander's); steering: (strategy kind,
     attacker states, alive, asset (2,) float64, settings (4,) float64 `[speed, turn
     gain, front width, converge distance]`, `steering_params`, (B, Na, 2) float32
     controls out); simulation: `simulate`'s arguments after the controls, `out` unpacked,
     with (B, 10) counts (`STEP_COUNTERS` columns); bookkeeping: (step counts, max
     cycles, the observer's warm flags, the episode totals in `COUNTER_KEYS` order);
-    observation: `_observe_serial`'s arguments after the sides' states, each side's
+    observation: `_observe_batch`'s arguments after the sides' states, each side's
     fit arrays unpacked (numba's parallel loops take no nested tuples). The sides' new
     states (simulation's outputs) are what is observed.
     """
-    run = _step_parallel if chunks > 1 else _step_serial
-    run(decoding, steering, simulation, bookkeeping, observation, chunks)
+    _step_batch(
+        decoding, steering, simulation, bookkeeping, observation, chunks, parallel=chunks > 1
+    )

@@ -13,11 +13,12 @@ import numpy as np
 from numba import njit, prange
 
 from swarm_marl.kernels.dynamics import wrap_angle
+from swarm_marl.kernels.parallel import batch_driver
 
 # Packed steering settings: the order of `steering_params`.
 HORIZON, V_MIN, V_MAX, OMEGA_MAX, U_V_MAX, U_OMEGA_MAX = range(6)
 DIRECT, SPREAD = 0, 1
-"""Kinds of the built-in strategies with a kernel (`strategy_kernel`)."""
+"""Kinds of the built-in strategies with a kernel (`adversaries.strategies.strategy_kernel`)."""
 
 
 def steering_params(limits) -> np.ndarray:
@@ -33,20 +34,6 @@ def steering_params(limits) -> np.ndarray:
         ],
         dtype=np.float64,
     )
-
-
-def strategy_kernel(strategy) -> tuple[int, np.ndarray] | None:
-    """(kind, float64 (4,) `[speed, turn gain, front width, converge distance]`) of a
-    built-in `direct` or `spread` strategy object, None for any other (subclasses too:
-    they may steer otherwise)."""
-    from swarm_marl.adversaries.strategies import Direct, Spread
-
-    p = strategy.params
-    if type(strategy) is Direct:
-        return DIRECT, np.array([p.speed, p.turn_gain, 0.0, 0.0])
-    if type(strategy) is Spread:
-        return SPREAD, np.array([p.speed, p.turn_gain, p.front_width, p.converge_distance])
-    return None
 
 
 @njit(cache=True, inline="always")
@@ -98,40 +85,27 @@ def _spread_env(own, alive, asset, speed, gain, front, converge, limits, out) ->
         _steer(own[i], heading, speed, gain, limits, out[i])
 
 
-@njit(cache=True, parallel=True)
+@batch_driver(cache=True)
 def _direct_batch(own, asset, speed, gain, limits, out) -> None:
     for b in prange(own.shape[0]):
         _direct_env(own[b], asset, speed, gain, limits, out[b])
 
 
-@njit(cache=True, parallel=True)
+@batch_driver(cache=True)
 def _spread_batch(own, alive, asset, speed, gain, front, converge, limits, out) -> None:
     for b in prange(own.shape[0]):
-        _spread_env(own[b], alive[b], asset, speed, gain, front, converge, limits, out[b])
-
-
-@njit(cache=True)
-def _direct_serial(own, asset, speed, gain, limits, out) -> None:
-    for b in range(own.shape[0]):
-        _direct_env(own[b], asset, speed, gain, limits, out[b])
-
-
-@njit(cache=True)
-def _spread_serial(own, alive, asset, speed, gain, front, converge, limits, out) -> None:
-    for b in range(own.shape[0]):
         _spread_env(own[b], alive[b], asset, speed, gain, front, converge, limits, out[b])
 
 
 def direct(own, asset, speed, gain, limits, parallel: bool) -> np.ndarray:
     """(B, Na, 2) float32 controls of the `direct` strategy."""
     out = np.empty((*own.shape[:2], 2), np.float32)
-    (_direct_batch if parallel else _direct_serial)(own, asset, speed, gain, limits, out)
+    _direct_batch(own, asset, speed, gain, limits, out, parallel=parallel)
     return out
 
 
 def spread(own, alive, asset, speed, gain, front, converge, limits, parallel: bool) -> np.ndarray:
     """(B, Na, 2) float32 controls of the `spread` strategy."""
     out = np.empty((*own.shape[:2], 2), np.float32)
-    run = _spread_batch if parallel else _spread_serial
-    run(own, alive, asset, speed, gain, front, converge, limits, out)
+    _spread_batch(own, alive, asset, speed, gain, front, converge, limits, out, parallel=parallel)
     return out

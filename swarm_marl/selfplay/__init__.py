@@ -1,9 +1,11 @@
 """PSRO-style self-play: meta-solvers, Bradley–Terry ratings, payoff table, plots, loop.
 
-The names re-exported here are pure and self-contained (no engine, no torch). The loop
-that composes them with the engine and TD3 training lives in submodules imported on
-demand: `selfplay.config` (`SelfPlayConfig`), `selfplay.jobs` (`Job`, `run_job`, the
-local executor), `selfplay.loop` (`run_selfplay`) and `selfplay.tournament`.
+The names re-exported here are pure and self-contained (no engine, no torch): the
+meta-solver and training-target tables (`META_SOLVERS`, `TRAINING_TARGETS`), ratings and
+the payoff table. The loop that composes them with the engine and TD3 training lives in
+submodules imported on demand: `selfplay.config` (`SelfPlayConfig`), `selfplay.jobs`
+(`Job`, `run_job`, the local executor), `selfplay.ray_jobs` (`RayJobMap`, jobs as Ray
+tasks), `selfplay.loop` (`run_selfplay`, the PSRO iteration) and `selfplay.tournament`.
 """
 
 from swarm_marl.selfplay.payoff import PayoffEntry, PayoffTable, PayoffTableError
@@ -14,7 +16,9 @@ from swarm_marl.selfplay.ratings import (
     fit_bradley_terry,
 )
 from swarm_marl.selfplay.solvers import (
+    META_SOLVERS,
     SOLVER_NAMES,
+    TRAINING_TARGETS,
     MetaSolution,
     expected_value,
     latest,
@@ -27,7 +31,9 @@ from swarm_marl.selfplay.solvers import (
 )
 
 __all__ = [
+    "META_SOLVERS",
     "SOLVER_NAMES",
+    "TRAINING_TARGETS",
     "MetaSolution",
     "PayoffEntry",
     "PayoffTable",

@@ -11,9 +11,12 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from swarm_marl.adversaries import available_strategies
+from swarm_marl.cluster import RayConfig
 from swarm_marl.config.loading import (
     ConfigError,
     apply_overrides,
+    load_scenario,
     not_found_message,
     read_yaml,
     validate_config,
@@ -26,8 +29,10 @@ from swarm_marl.config.schema import (
     Section,
     safe_name,
 )
+from swarm_marl.core.sides import SIDES
 from swarm_marl.paths import resolve_config_path
-from swarm_marl.train.config import RayConfig
+from swarm_marl.selfplay.solvers import TRAINING_TARGETS
+from swarm_marl.train.config import load_run_config
 
 ALL_STRATEGIES = "all"
 
@@ -48,7 +53,7 @@ class ExecutionConfig(Section):
 
     executor: Literal["local", "ray"] = "local"
     """`local`: one job after another in this process; `ray`: Ray tasks, anywhere in the
-    cluster of `ray.address` (see `swarm_marl.distributed`)."""
+    cluster of `ray.address` (see `swarm_marl.selfplay.ray_jobs`)."""
     ray: JobsRayConfig = JobsRayConfig()
 
 
@@ -83,9 +88,9 @@ class SelfPlayConfig(Section):
     """Generations, generation 0 (the initial commander) included."""
     schedule: Literal["alternate", "both"] = "alternate"
     """Roles trained per generation >= 1: `both`, or `alternate` (adversary on odd, commander on
-    even generations)."""
+    even generations); see `swarm_marl.selfplay.solvers.TRAINING_TARGETS`."""
     meta_solver: Literal["nash", "uniform", "latest", "pfsp"] = "nash"
-    """Opponent sampler over the pools (see `swarm_marl.selfplay.solvers.solve`)."""
+    """Opponent sampler over the pools (see `swarm_marl.selfplay.solvers.META_SOLVERS`)."""
     pfsp_weighting: Literal["squared", "variance"] = "squared"
     win_scale: Annotated[float, Field(gt=0)] = 5.0
     """Commander-return gap that makes odds e:1 (win probabilities for PFSP and ratings)."""
@@ -119,8 +124,6 @@ class SelfPlayConfig(Section):
     @field_validator("anchors")
     @classmethod
     def _known_strategies(cls, value: list[str] | str) -> list[str] | str:
-        from swarm_marl.adversaries import available_strategies
-
         if value == ALL_STRATEGIES:
             return value
         known = available_strategies()
@@ -142,17 +145,13 @@ class SelfPlayConfig(Section):
 
     @property
     def anchor_strategies(self) -> list[str]:
-        from swarm_marl.adversaries import available_strategies
-
         return list(available_strategies()) if self.anchors == ALL_STRATEGIES else self.anchors
 
     def roles(self, generation: int) -> list[str]:
         """Roles that train a best response in `generation` (generation 0: the commander)."""
         if generation == 0:
             return ["commander"] if self.initial_commander == "train" else []
-        if self.schedule == "both":
-            return ["commander", "adversary"]
-        return ["adversary"] if generation % 2 == 1 else ["commander"]
+        return TRAINING_TARGETS[self.schedule](generation)
 
 
 def load_selfplay_config(
@@ -198,8 +197,6 @@ RESUME_OVERRIDABLE = ("generations", "exploitability_frames", "executor", "ray.*
 
 def _check_references(config: SelfPlayConfig) -> None:
     """The named curriculum, agent and scenario must exist (clear error before any work)."""
-    from swarm_marl.config.loading import load_scenario
-
     for folder, value, kind in (
         ("curricula", config.curriculum, "curriculum"),
         ("agents", config.agent, "agent"),
@@ -212,9 +209,7 @@ def _check_references(config: SelfPlayConfig) -> None:
 
 def _check_training_overrides(config: SelfPlayConfig) -> None:
     """Each role's best-response run config must validate (errors name the role)."""
-    from swarm_marl.train import load_run_config
-
-    for role in ("commander", "adversary"):
+    for role in SIDES:
         overrides = [*config.training_overrides, *config.role_overrides.get(role, [])]
         if role == "adversary":  # validated as the run it becomes (its pool is made later)
             overrides = ["side=adversary", "opponent=pool:pool/commander", *overrides]

@@ -12,23 +12,33 @@ Three kinds:
 * `train`: one training run (a `RunConfig` dump) into its run folder, resumed when the
   folder holds a checkpoint (e.g. one seed of a multi-seed experiment).
 
-A job is a frozen, JSON-serialisable dataclass; `run_job` is the local executor.
-`swarm_marl.distributed.RayJobMap` runs the same `Job`s as Ray tasks elsewhere and
-hands back the same files; the self-play loop does not change.
+A job is a frozen, JSON-serialisable dataclass; `run_job` is the local executor (an
+`Executor`: one job in, its output path out). A `JobMap` takes a batch of independent
+jobs and yields `(job, output)` as each completes: `swarm_marl.selfplay.ray_jobs.RayJobMap`
+runs the same `Job`s as Ray tasks elsewhere and hands back the same files; the self-play
+loop does not change.
 """
 
 from __future__ import annotations
 
 import json
 import shutil
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
 from rich.console import Console
 
+from swarm_marl import train as training  # `training.train` at call time: tests may wrap it
+from swarm_marl.config.loading import validate_config
+from swarm_marl.engine import SwarmEngagement
+from swarm_marl.evaluation import play_episodes
 from swarm_marl.files import atomic_write_text
-from swarm_marl.opponents import MIXTURE_FILE
+from swarm_marl.selfplay.payoff import PayoffEntry
+from swarm_marl.sides.policies import MIXTURE_FILE
+from swarm_marl.train.checkpoint import load_checkpoint
+from swarm_marl.train.config import RunConfig
 
 JobKind = Literal["best_response", "payoff", "train"]
 JOB_KINDS = ("best_response", "payoff", "train")
@@ -60,6 +70,12 @@ class Job:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Job:
         return cls(**data)
+
+
+Executor = Callable[[Job], Path]
+"""Runs one job and returns its output path (`run_job` runs it here)."""
+JobMap = Callable[[Sequence[Job]], Iterable[tuple[Job, Path]]]
+"""Runs a batch of independent jobs, yielding `(job, output)` as each completes."""
 
 
 def best_response_job(
@@ -149,11 +165,6 @@ def write_mixture(pool_folder: str | Path, mixture: dict[str, float]) -> Path:
 
 
 def _run_best_response(job: Job, console: Console) -> Path:
-    from swarm_marl.config.loading import validate_config
-    from swarm_marl.train import train
-    from swarm_marl.train.checkpoint import load_checkpoint
-    from swarm_marl.train.config import RunConfig
-
     inputs = job.inputs
     run_dir = Path(job.output)
     write_mixture(inputs["pool_folder"], inputs["mixture"])
@@ -170,31 +181,23 @@ def _run_best_response(job: Job, console: Console) -> Path:
             shutil.copyfile(parent / replay, run_dir / replay)
         shutil.copyfile(parent / "checkpoint.pt", run_dir / "checkpoint.pt")
         resume = True
-    result = train(config, run_dir, resume=resume, overwrite=not resume, console=console)
+    result = training.train(config, run_dir, resume=resume, overwrite=not resume, console=console)
     if result.interrupted:
         raise JobInterrupted(job, result.exit_code or 130)
     return run_dir
 
 
 def _run_training(job: Job, console: Console) -> Path:
-    from swarm_marl.config.loading import validate_config
-    from swarm_marl.train import train
-    from swarm_marl.train.config import RunConfig
-
     run_dir = Path(job.output)
     config = validate_config(RunConfig, job.inputs["run_config"], job.name)
     resume = (run_dir / "checkpoint.pt").is_file()
-    result = train(config, run_dir, resume=resume, overwrite=not resume, console=console)
+    result = training.train(config, run_dir, resume=resume, overwrite=not resume, console=console)
     if result.interrupted:
         raise JobInterrupted(job, result.exit_code or 130)
     return run_dir
 
 
 def _run_payoff(job: Job) -> Path:
-    from swarm_marl.engine import SwarmEngagement
-    from swarm_marl.evaluation import play_episodes
-    from swarm_marl.selfplay.payoff import PayoffEntry
-
     inputs = job.inputs
     engine = SwarmEngagement(
         inputs["scenario"],
@@ -216,22 +219,22 @@ def _run_payoff(job: Job) -> Path:
     return write_entry(job.output, entry)
 
 
-def write_entry(path: str | Path, entry) -> Path:
+def write_entry(path: str | Path, entry: PayoffEntry) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     return atomic_write_text(path, json.dumps(asdict(entry), indent=2) + "\n")
 
 
-def read_entry(path: str | Path):
-    from swarm_marl.selfplay.payoff import PayoffEntry
-
+def read_entry(path: str | Path) -> PayoffEntry:
     return PayoffEntry(**json.loads(Path(path).read_text()))
 
 
 __all__ = [
     "JOB_KINDS",
+    "Executor",
     "Job",
     "JobInterrupted",
+    "JobMap",
     "best_response_job",
     "payoff_job",
     "read_entry",

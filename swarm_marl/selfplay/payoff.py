@@ -35,6 +35,7 @@ from typing import Literal
 
 import numpy as np
 
+from swarm_marl.core.sides import SIDES
 from swarm_marl.files import atomic_write_bytes
 
 FILENAME = "payoff.csv"
@@ -61,7 +62,7 @@ class PayoffEntry:
     leak_rate: float
 
     def __post_init__(self) -> None:
-        for name in ("commander", "adversary"):
+        for name in SIDES:
             value = getattr(self, name)
             if (
                 not isinstance(value, str)
@@ -343,3 +344,15 @@ class PayoffTable:
     def to_records(self) -> list[dict[str, object]]:
         """Entries as plain dicts (column name -> value)."""
         return [asdict(entry) for entry in self._entries.values()]
+
+
+def in_plan_order(table: PayoffTable, planned: Sequence[Pair]) -> PayoffTable:
+    """`table` with the `planned` pairs last, in plan order, saved: the file does not depend
+    on the order in which a distributed executor completed them."""
+    planned_set = set(planned)
+    entries = [entry for entry in table if entry.pair not in planned_set]
+    entries += [table.get(*pair) for pair in planned if pair in table]
+    ordered = PayoffTable(table.path, entries)
+    if ordered.to_csv() != table.to_csv():
+        ordered.save()
+    return ordered

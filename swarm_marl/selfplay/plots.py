@@ -1,5 +1,8 @@
 """Self-play figures: payoff heatmap, Nash mixtures and ratings over generations.
 
+`run_plots` draws all three for a self-play run folder (`payoff.png`, `nash.png`,
+`ratings.png`) from its payoff table and the `meta/gNNN.json` records so far.
+
 Figures are drawn on a private ``Figure`` with the Agg canvas (no pyplot state, safe in
 worker processes) and written atomically as PNG.
 
@@ -22,6 +25,7 @@ from matplotlib.colors import Normalize, TwoSlopeNorm
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from swarm_marl.core.sides import SIDES
 from swarm_marl.files import atomic_write_bytes
 from swarm_marl.selfplay.payoff import PayoffTable
 
@@ -184,3 +188,19 @@ def ratings_plot(history: History, out_path: str | Path, *, title: str | None = 
     panels[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
     panels[0].set_title(title or "Bradley–Terry ratings (Elo scale) per generation")
     return _save(figure, out_path)
+
+
+def run_plots(
+    folder: str | Path,
+    table: PayoffTable,
+    commanders: Sequence[str],
+    adversaries: Sequence[str],
+    anchors: Sequence[str],
+    history: Sequence[Mapping],
+) -> None:
+    """A self-play run's figures: the payoff heatmap of the pools (anchors beside the
+    learned adversaries), and mixtures and ratings over `history` (the meta records)."""
+    folder = Path(folder)
+    payoff_heatmap(table, commanders, adversaries, folder / "payoff.png", adversary_anchors=anchors)
+    nash_plot([{r: m[f"{r}_mixture"] for r in SIDES} for m in history], folder / "nash.png")
+    ratings_plot([m["ratings"] for m in history], folder / "ratings.png")

@@ -9,20 +9,24 @@ scripted anchors are kept out of ``M`` and mixed in afterwards with
 Every solver gives one mixture per role: ``commander`` is a distribution over the
 commander pool (what an adversary best response trains against) and ``adversary`` a
 distribution over the adversary pool (what a commander best response trains against).
+
+Two tables by name, as in OpenSpiel's psro_v2: :data:`META_SOLVERS` (the config's
+``meta_solver``: payoff matrix -> both mixtures) and :data:`TRAINING_TARGETS` (the
+config's ``schedule``: generation -> the roles that train a best response).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Literal, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 from scipy.optimize import linprog, nnls
 
+from swarm_marl.core.sides import SIDES
+
 PFSPWeighting = Literal["squared", "variance"]
 Learner = Literal["commander", "adversary"]
-
-SOLVER_NAMES = ("nash", "uniform", "latest", "pfsp")
 
 # On payoffs rescaled to [0, 1]: the tie-breaking mixture may give up at most this much
 # of the game value (HiGHS round-off), and weights below it are LP noise, set to 0.
@@ -222,7 +226,7 @@ def win_probabilities(
     """
     if not np.isfinite(scale) or scale <= 0.0:
         raise ValueError(f"scale must be a positive finite return gap, got {scale!r}")
-    if learner not in ("commander", "adversary"):
+    if learner not in SIDES:
         raise ValueError(f"unknown learner {learner!r}; allowed: ['adversary', 'commander']")
     margin = (np.asarray(returns, dtype=np.float64) - reference) / scale
     if learner == "adversary":
@@ -256,6 +260,59 @@ def mixture_with_anchors(mixture: np.ndarray, anchor_weight: float, n_anchors: i
     return np.concatenate([(1.0 - anchor_weight) * pool, anchors])
 
 
+def _solve_nash(payoff: np.ndarray, **_: Any) -> MetaSolution:
+    """Both roles at the Nash equilibrium of the restricted game (:func:`nash`)."""
+    return MetaSolution(*nash(payoff))
+
+
+def _solve_uniform(payoff: np.ndarray, **_: Any) -> MetaSolution:
+    """Equal weight over each pool (fictitious play); ``payoff`` gives the sizes."""
+    p, q = uniform(payoff.shape[0]), uniform(payoff.shape[1])
+    return MetaSolution(p, q, expected_value(p, payoff, q))
+
+
+def _solve_latest(payoff: np.ndarray, **_: Any) -> MetaSolution:
+    """All weight on each pool's newest policy (naive self-play)."""
+    p, q = latest(payoff.shape[0]), latest(payoff.shape[1])
+    return MetaSolution(p, q, expected_value(p, payoff, q))
+
+
+def _solve_pfsp(
+    payoff: np.ndarray,
+    *,
+    pfsp_weighting: PFSPWeighting = "squared",
+    win_scale: float = 1.0,
+    win_reference: float = 0.0,
+) -> MetaSolution:
+    """PFSP weights from each role's newest policy, the learner (see :func:`solve`)."""
+    adversary_wins = win_probabilities(
+        payoff[:, -1], win_scale, learner="adversary", reference=win_reference
+    )
+    commander_wins = win_probabilities(
+        payoff[-1, :], win_scale, learner="commander", reference=win_reference
+    )
+    p = pfsp(adversary_wins, pfsp_weighting)
+    q = pfsp(commander_wins, pfsp_weighting)
+    return MetaSolution(p, q, expected_value(p, payoff, q))
+
+
+MetaSolver = Callable[..., MetaSolution]
+"""``solver(payoff, *, pfsp_weighting, win_scale, win_reference) -> MetaSolution``."""
+
+META_SOLVERS: dict[str, MetaSolver] = {
+    "nash": _solve_nash,
+    "uniform": _solve_uniform,
+    "latest": _solve_latest,
+    "pfsp": _solve_pfsp,
+}
+"""Meta-solvers by name (the self-play config's `meta_solver`)."""
+
+SOLVER_NAMES = tuple(META_SOLVERS)
+
+_TOLERATE_MISSING = ("uniform", "latest")
+"""Solvers that only count the policies, so a payoff with missing entries is fine."""
+
+
 def solve(
     name: str,
     payoff: np.ndarray,
@@ -264,7 +321,7 @@ def solve(
     win_scale: float = 1.0,
     win_reference: float = 0.0,
 ) -> MetaSolution:
-    """Run the meta-solver ``name`` on ``payoff`` and return both roles' mixtures.
+    """Run the meta-solver ``name`` of :data:`META_SOLVERS` on ``payoff``: both roles' mixtures.
 
     - ``"nash"``: :func:`nash`.
     - ``"uniform"``, ``"latest"``: over each pool; ``payoff`` only gives the sizes (and
@@ -274,23 +331,28 @@ def solve(
       commanders by the newest adversary's column, via :func:`win_probabilities`
       (``win_scale``, ``win_reference``) and :func:`pfsp` (``pfsp_weighting``).
     """
-    if name not in SOLVER_NAMES:
+    if name not in META_SOLVERS:
         raise ValueError(f"unknown meta-solver {name!r}; allowed: {list(SOLVER_NAMES)}")
-    matrix = _as_payoff(payoff, allow_nan=name in ("uniform", "latest"))
-    n_commanders, n_adversaries = matrix.shape
-    if name == "nash":
-        return MetaSolution(*nash(matrix))
-    if name == "uniform":
-        p, q = uniform(n_commanders), uniform(n_adversaries)
-    elif name == "latest":
-        p, q = latest(n_commanders), latest(n_adversaries)
-    else:
-        adversary_wins = win_probabilities(
-            matrix[:, -1], win_scale, learner="adversary", reference=win_reference
-        )
-        commander_wins = win_probabilities(
-            matrix[-1, :], win_scale, learner="commander", reference=win_reference
-        )
-        p = pfsp(adversary_wins, pfsp_weighting)
-        q = pfsp(commander_wins, pfsp_weighting)
-    return MetaSolution(p, q, expected_value(p, matrix, q))
+    matrix = _as_payoff(payoff, allow_nan=name in _TOLERATE_MISSING)
+    return META_SOLVERS[name](
+        matrix, pfsp_weighting=pfsp_weighting, win_scale=win_scale, win_reference=win_reference
+    )
+
+
+# ---------------------------------------------------------------- training-target selectors
+def _alternate(generation: int) -> list[str]:
+    """The adversary on odd generations, the commander on even ones."""
+    return ["adversary"] if generation % 2 == 1 else ["commander"]
+
+
+def _both(generation: int) -> list[str]:
+    """Both roles every generation."""
+    return list(SIDES)
+
+
+TRAINING_TARGETS: dict[str, Callable[[int], list[str]]] = {
+    "alternate": _alternate,
+    "both": _both,
+}
+"""Training-target selectors by name (the self-play config's `schedule`): generation
+(>= 1) -> the roles that train a best response in it, in this order."""

@@ -10,7 +10,7 @@ Output folder: `payoff.csv`, `payoff.png`, `ratings.json` (Bradley–Terry, as i
 self-play loop), `entrants.json` (name -> spec) and `jobs/*.json`.
 
 Where the pairings run: `executor` runs one job at a time (default: here); `job_map` takes
-every missing pairing at once (e.g. `swarm_marl.distributed.RayJobMap`). From the CLI,
+every missing pairing at once (e.g. `swarm_marl.selfplay.ray_jobs.RayJobMap`). From the CLI,
 `--set executor=ray` (and `--set ray.address=...`, `--set ray.payoff_cpus=...`) are taken
 out of the scenario overrides and select the Ray executor (`split_execution_overrides`).
 Entries are recorded as they complete; `payoff.csv` ends in the plan's order either way.
@@ -20,16 +20,23 @@ from __future__ import annotations
 
 import contextlib
 import json
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from swarm_marl.adversaries import available_strategies
+from swarm_marl.cluster import ray_runtime
 from swarm_marl.config.loading import ConfigError, apply_overrides, validate_config
+from swarm_marl.core.sides import SIDES
 from swarm_marl.files import atomic_write_text
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.config import ExecutionConfig
-from swarm_marl.selfplay.payoff import PayoffEntry, PayoffTable
+from swarm_marl.selfplay.meta_game import ratings_from_table
+from swarm_marl.selfplay.paths import anchor_name, entry_stem, is_anchor
+from swarm_marl.selfplay.payoff import PayoffEntry, PayoffTable, in_plan_order
 from swarm_marl.selfplay.plots import payoff_heatmap
+from swarm_marl.selfplay.ray_jobs import RayJobMap
+from swarm_marl.sides.policy_files import load_policy_file
 
 
 @dataclass(frozen=True)
@@ -44,7 +51,7 @@ def _policy_files(path: Path) -> list[tuple[Path, str]]:
     if path.is_dir() and (path / "pool").is_dir():
         return [
             (file, f"{path.name}/{role}/{file.stem}")
-            for role in ("commander", "adversary")
+            for role in SIDES
             for file in sorted((path / "pool" / role).glob("*.pt"))
         ]
     if path.is_dir():
@@ -56,9 +63,6 @@ def _policy_files(path: Path) -> list[tuple[Path, str]]:
 
 def gather_entrants(paths: Sequence[str | Path], scripted: Sequence[str]) -> list[Entrant]:
     """Entrants from paths (side read from each policy file) and scripted strategy names."""
-    from swarm_marl.adversaries import available_strategies
-    from swarm_marl.snapshots import load_policy_file
-
     entrants: list[Entrant] = []
     seen: set[str] = set()
     for argument in paths:
@@ -75,7 +79,7 @@ def gather_entrants(paths: Sequence[str | Path], scripted: Sequence[str]) -> lis
             raise ConfigError(
                 f"--scripted: unknown strategy {strategy!r}; available: {', '.join(known)}"
             )
-        entrants.append(Entrant(f"scripted:{strategy}", "adversary", f"scripted:{strategy}"))
+        entrants.append(Entrant(anchor_name(strategy), "adversary", anchor_name(strategy)))
     return entrants
 
 
@@ -102,8 +106,8 @@ def run_tournament(
     overrides: Sequence[str] = (),
     episodes: int = 32,
     seed: int = 12_345,
-    executor: Callable[[jobs.Job], Path] | None = None,
-    job_map: Callable[[Sequence[jobs.Job]], Iterable[tuple[jobs.Job, Path]]] | None = None,
+    executor: jobs.Executor | None = None,
+    job_map: jobs.JobMap | None = None,
     on_entry: Callable[[PayoffEntry], None] | None = None,
     win_scale: float = 5.0,
 ) -> PayoffTable:
@@ -114,10 +118,8 @@ def run_tournament(
     overrides, execution = split_execution_overrides(overrides)
     runtime = contextlib.nullcontext()
     if job_map is None and executor is None and execution.executor == "ray":
-        from swarm_marl import distributed
-
-        runtime = distributed.ray_runtime(execution.ray, "executor=ray")
-        job_map = distributed.RayJobMap(execution.ray)
+        runtime = ray_runtime(execution.ray, "executor=ray")
+        job_map = RayJobMap(execution.ray)
     commanders = [e for e in entrants if e.side == "commander"]
     adversaries = [e for e in entrants if e.side == "adversary"]
     if not commanders or not adversaries:
@@ -139,7 +141,7 @@ def run_tournament(
     missing = table.missing(c_names, a_names)
     planned = []
     for commander, adversary in missing:
-        stem = f"{commander}__{adversary}".replace("/", "_").replace(":", "_")
+        stem = entry_stem(commander, adversary)
         planned.append(
             jobs.payoff_job(
                 f"payoff/{commander}|{adversary}",
@@ -161,11 +163,9 @@ def run_tournament(
             table.add(entry)  # as each completes: a rerun plays only what is missing
             if on_entry is not None:
                 on_entry(entry)
-    from swarm_marl.selfplay.loop import in_plan_order, ratings_from_table
-
     table = in_plan_order(table, missing)
-    learned = [n for n in a_names if not n.startswith("scripted:")]
-    anchors = [n for n in a_names if n.startswith("scripted:")]
+    learned = [n for n in a_names if not is_anchor(n)]
+    anchors = [n for n in a_names if is_anchor(n)]
     payoff_heatmap(table, c_names, learned, out / "payoff.png", adversary_anchors=anchors)
     ratings = ratings_from_table(table, c_names, a_names, win_scale=win_scale)
     atomic_write_text(out / "ratings.json", json.dumps(ratings, indent=2) + "\n")

@@ -7,8 +7,8 @@ rounding), and the streams of cold-started environments advance by one draw, as 
 
 Tensors may live on any device: they are computed on CPU and returned on the points'
 device. float32 and float64 points are computed in their dtype (others as float32).
-Batches of at least `PARALLEL_MIN_ENVS` environments run in parallel (numba threads
-over environments).
+Batches of at least `kernels.parallel.PARALLEL_FROM` environments run in parallel
+(numba threads over environments).
 """
 
 from __future__ import annotations
@@ -20,13 +20,9 @@ import torch
 
 from swarm_marl.core.rng import BatchRandom, RandomSubset, check_seed, derive_keys
 from swarm_marl.kernels import stats as kernels
+from swarm_marl.kernels.parallel import runs_parallel
 from swarm_marl.stats.clustering import KMeansResult, as_cluster_counts, as_point_mask
 from swarm_marl.stats.mixture import GaussianMixtureFit
-
-PARALLEL_MIN_ENVS = 32
-"""From this batch size on, environments are spread over numba's threads. Below it the
-serial driver wins on a busy machine (2 shared cores: B = 16 took 0.5 ms serial, 7-12 ms
-parallel, waiting on a descheduled thread; B = 64 0.9 ms parallel, 1.8 ms serial)."""
 
 
 def _compute_dtype(points: torch.Tensor) -> torch.dtype:
@@ -148,7 +144,7 @@ def kmeans_numba(
         centroids,
         inertia,
         n_iter_env,
-        num_envs >= PARALLEL_MIN_ENVS,
+        runs_parallel(num_envs),
     )
     return KMeansResult(
         labels=_result(labels, points),
@@ -251,7 +247,7 @@ def fit_gmm_numba(
         converged,
         resp,
         n_iter_env,
-        num_envs >= PARALLEL_MIN_ENVS,
+        runs_parallel(num_envs),
     )
     # torch's count: its loop stops on the pass that finds every environment converged
     limits = np.where(cold, max_iter, warm_limit)

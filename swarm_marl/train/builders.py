@@ -17,12 +17,12 @@ from torchrl.envs import EnvBase
 from torchrl.modules import AdditiveGaussianModule
 from torchrl.objectives import SoftUpdate, TD3Loss, ValueEstimators
 
+from swarm_marl.cluster import RayConfig, connect, require_ray, use_threads
 from swarm_marl.config import ScenarioConfig, load_scenario
-from swarm_marl.networks import ActorNetwork, CriticNetwork, ObservationEncoder
-from swarm_marl.train.config import AgentConfig, RayConfig, StageConfig
-from swarm_marl.train.mixture import ScenarioMixtureEnv
-
-SIDES = ("commander", "adversary")
+from swarm_marl.core.sides import SIDES
+from swarm_marl.sides.networks import ActorNetwork, CriticNetwork, ObservationEncoder
+from swarm_marl.train.config import AgentConfig, StageConfig
+from swarm_marl.train.scenario_mix import ScenarioMixtureEnv
 
 
 def side_keys(side: str) -> dict[str, tuple[str, str]]:
@@ -200,8 +200,6 @@ class SeededWorkerEnv:
         self.make_env_fn, self.seed, self.threads = make_env_fn, seed, threads
 
     def __call__(self) -> EnvBase:
-        from swarm_marl.distributed import use_threads
-
         use_threads(self.threads)
         torch.manual_seed(self.seed)
         env = self.make_env_fn()
@@ -217,12 +215,11 @@ def _make_ray_collector(
     make_env_fn,
     ray: RayConfig,
 ):
-    from swarm_marl import distributed
-
-    distributed.require_ray("collector.backend=ray")
+    require_ray("collector.backend=ray")
+    # after require_ray: TorchRL's distributed collectors need the optional `ray` extra
     from torchrl.collectors.distributed import RayCollector
 
-    distributed.connect(ray, "collector.backend=ray")
+    connect(ray, "collector.backend=ray")
     cfg = agent.collector
     # Worker seeds from the run's torch generator (seeded by the run's seed).
     base = int(torch.randint(0, 2**31 - 1, ()).item())

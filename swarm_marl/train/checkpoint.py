@@ -1,4 +1,4 @@
-"""Training run files, all loaded weights-only (see `swarm_marl.snapshots`). Three kinds:
+"""Training run files, all loaded weights-only (see `swarm_marl.sides.policy_files`). Three kinds:
 
 * `checkpoint.pt` (`swarm_marl.td3.v2`): everything needed to resume except the replay
   buffer: config, networks, targets, optimisers, exploration, curriculum, counters,
@@ -6,7 +6,7 @@
 * `replay-<frames>.pt` (`swarm_marl.replay.v1`): the filled part of the replay buffer as
   nested dicts of tensors; written before the checkpoint that names it, so a kill
   between the two leaves the previous pair intact;
-* `policy.pt` (`swarm_marl.policy.v1`, see `swarm_marl.snapshots`): what `eval`, `play`,
+* `policy.pt` (`swarm_marl.policy.v1`, see `swarm_marl.sides.policy_files`): what `eval`, `play`,
   `render` and opponents need, the actor's weights, configs and content hash (a few MB).
 
 Every write is atomic (`swarm_marl.files.atomic_write`).
@@ -24,7 +24,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 
 from swarm_marl.files import atomic_write
-from swarm_marl.snapshots import (
+from swarm_marl.sides.policy_files import (
     CHECKPOINT_FORMAT,
     POLICY_FORMAT,
     CheckpointError,

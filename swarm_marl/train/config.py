@@ -12,6 +12,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, model_validator
 
+from swarm_marl.cluster import RayConfig
 from swarm_marl.config.loading import (
     ConfigError,
     apply_overrides,
@@ -28,6 +29,8 @@ from swarm_marl.config.schema import (
     safe_name,
 )
 from swarm_marl.paths import available_names, resolve_config_path
+from swarm_marl.sides.policies import parse_side_spec
+from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
 
 
 class NetworkConfig(Section):
@@ -119,8 +122,6 @@ def _check_prior_side(source: str, side: str) -> None:
             "agent.prior.source=none or policy:<an adversary policy> when the adversary learns"
         )
     if source.startswith("policy:"):
-        from swarm_marl.snapshots import CheckpointError, load_policy_file
-
         try:
             policy_side = load_policy_file(source.partition(":")[2])["side"]
         except CheckpointError as exc:
@@ -248,17 +249,6 @@ class CurriculumConfig(Section):
     """Write an episode GIF every this many evaluations (0: only at the end)."""
 
 
-class RayConfig(Section):
-    """Where Ray runs (`collector.backend=ray`; self-play and tournaments with `executor: ray`)."""
-
-    address: str | None = None
-    """`auto` (the cluster this machine joined with `ray start`), `host:port` of a head node or
-    `ray://host:port` (Ray Client); None: start a local Ray instance for the run and stop it at
-    the end."""
-    num_cpus: PositiveInt | None = None
-    """CPUs of a local instance (None: the machine's cores); a cluster brings its own."""
-
-
 class RunConfig(Section):
     """Everything a run needs; written to `<run>/config.yaml`."""
 
@@ -278,13 +268,11 @@ class RunConfig(Section):
     """Which side learns; the other is driven by `opponent`."""
     opponent: str | None = None
     """Driver of the other side: `scripted:<name>`, `policy:<file or run folder>` or
-    `pool:<folder>` (see `swarm_marl.opponents`); None: each scenario's scripted strategy
+    `pool:<folder>` (see `swarm_marl.sides.policies`); None: each scenario's scripted strategy
     (only when the commander learns)."""
 
     @model_validator(mode="after")
     def _opponent_fits_the_side(self) -> RunConfig:
-        from swarm_marl.opponents import parse_side_spec
-
         other = "adversary" if self.side == "commander" else "commander"
         _check_prior_side(self.agent.prior.source, self.side)
         if self.opponent is None:

@@ -41,6 +41,7 @@ from swarm_marl.train.checkpoint import (
 from swarm_marl.train.config import RunConfig
 from swarm_marl.train.curriculum import Curriculum, CurriculumState
 from swarm_marl.train.evaluation import evaluate, evaluate_baselines, write_gifs
+from swarm_marl.train.learner import Learner
 from swarm_marl.train.metrics import (
     EpisodeReturns,
     MetricsLog,
@@ -51,13 +52,7 @@ from swarm_marl.train.metrics import (
     read_metrics,
 )
 from swarm_marl.train.policy import PolicyAgent
-from swarm_marl.train.prior import (
-    TeacherLabels,
-    behaviour_cloning_loss,
-    collect_prior,
-    prior_policy,
-    teacher_key,
-)
+from swarm_marl.train.prior import TeacherLabels, collect_prior, prior_policy
 from swarm_marl.train.run_folder import RunFolder
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
 from swarm_marl.train.transitions import replay_rows
@@ -77,141 +72,6 @@ class TrainResult:
     baselines: dict[str, dict[str, float]] = field(default_factory=dict)
     """Final-stage evaluation of the heuristic and random commanders on the same episodes
     (commander runs only)."""
-
-
-@dataclass
-class Learner:
-    """The networks, TD3 loss, exploration, optimisers and replay buffer of a run."""
-
-    actor: Any
-    loss: Any
-    target_updater: Any
-    exploration: Any
-    optimizers: dict[str, torch.optim.Optimizer]
-    replay: Any
-    prior: Any = None
-    """Prior transitions (a flat TensorDict) of the current stage, or None."""
-    prior_stage: int = -1
-    """The stage `prior` was collected on."""
-    side: str = "commander"
-    """The learning side (its action key is the cloning target)."""
-
-    @classmethod
-    def build(cls, config: RunConfig, env) -> Learner:
-        agent, side = config.agent, config.side
-        scenario = builders.stage_scenario_config(config.curriculum.stages[0])
-        actor = builders.make_actor(agent, scenario, side)
-        critic = builders.make_critic(agent, scenario, side)
-        loss, target_updater = builders.make_loss(agent, actor, critic, env, side)
-        return cls(
-            actor=actor,
-            loss=loss,
-            target_updater=target_updater,
-            exploration=builders.make_exploration(agent, env, side),
-            optimizers=dict(builders.make_optimizer(agent, loss)),
-            replay=builders.make_replay_buffer(agent, config.device),
-            side=side,
-        )
-
-    def state_dict(self) -> dict[str, Any]:
-        return {
-            "actor": self.actor.module.state_dict(),
-            "loss": self.loss.state_dict(),
-            "optimizers": {name: opt.state_dict() for name, opt in self.optimizers.items()},
-            "exploration": self.exploration.state_dict(),
-        }
-
-    def load_state_dict(self, payload: dict[str, Any]) -> None:
-        self.loss.load_state_dict(payload["loss"])
-        for name, optimizer in self.optimizers.items():
-            optimizer.load_state_dict(payload["optimizers"][name])
-        self.exploration.load_state_dict(payload["exploration"])
-
-    def sample(self, agent) -> Any:
-        """An update batch: online replay, with `prior.ratio` of its rows from prior data.
-
-        The prior rows come last (`behaviour_cloning_loss` uses them)."""
-        if self.prior is None:
-            return self.replay.sample()
-        rows = torch.randint(0, self.prior.shape[0], (builders.prior_batch_size(agent),))
-        online = self.replay.sample().select(*self._prior_keys)
-        return torch.cat([online, self.prior[rows]], 0)
-
-    def set_prior(self, prior: Any) -> None:
-        self.prior = prior
-        self._prior_keys = list(prior.keys(include_nested=True, leaves_only=True))
-
-    def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, float]]:
-        """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows, or
-        on every row when online states are labelled)."""
-        actor_loss, _ = self.loss.actor_loss(sample)
-        alpha = agent.prior.bc_alpha
-        if self.prior is None or alpha == 0:
-            return actor_loss, {"loss/actor": actor_loss.item()}
-        if agent.prior.label_online:  # every row carries the reference's action
-            bc = behaviour_cloning_loss(self.actor, sample, self.side, teacher_key(self.side))
-        else:
-            from_prior = builders.prior_batch_size(agent)
-            rows = sample[sample.shape[0] - from_prior :]
-            bc = behaviour_cloning_loss(self.actor, rows, self.side)
-        scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
-        return scale * actor_loss + bc, {"loss/actor": actor_loss.item(), "loss/bc": bc.item()}
-
-    def update(self, agent, updates_done: int, stop: StopRequest) -> tuple[dict[str, float], int]:
-        """Up to `updates_per_batch` TD3 steps (critic every step; actor and targets every
-        `policy_delay`), stopping early on a stop request. Returns losses and steps done."""
-        total_q = 0.0
-        actor_totals: dict[str, float] = {}
-        steps = actor_steps = 0
-        clip = agent.optim.grad_clip
-        for index in range(agent.collector.updates_per_batch):
-            if stop.requested:
-                break
-            sample = self.sample(agent)
-            q_loss, _ = self.loss.value_loss(sample)
-            _step(self.optimizers["critic"], q_loss, clip)
-            total_q += q_loss.item()
-            steps += 1
-            if (updates_done + index) % agent.loss.policy_delay == 0:
-                objective, parts = self.actor_objective(agent, sample)
-                _step(self.optimizers["actor"], objective, clip)
-                self.target_updater.step()
-                for key, value in parts.items():
-                    actor_totals[key] = actor_totals.get(key, 0.0) + value
-                actor_steps += 1
-        losses = {"loss/qvalue": total_q / steps} if steps else {}
-        losses.update({key: total / actor_steps for key, total in actor_totals.items()})
-        return losses, steps
-
-    def pretrain(self, agent, steps: int, stop: StopRequest) -> dict[str, float]:
-        """Warm start on prior data alone: behaviour cloning for the actor, TD updates for
-        the critics (evaluating the cloned policy), targets every `policy_delay`."""
-        clip = agent.optim.grad_clip
-        actor_params = self.optimizers["actor"].param_groups[0]["params"]
-        cloning = torch.optim.Adam(actor_params, lr=agent.prior.pretrain_lr)
-        bc = q = 0.0
-        done = 0
-        for index in range(steps):
-            if stop.requested:
-                break
-            rows = torch.randint(0, self.prior.shape[0], (agent.replay.batch_size,))
-            sample = self.prior[rows]
-            bc_loss = behaviour_cloning_loss(self.actor, sample, self.side)
-            _step(cloning, bc_loss, clip)
-            q_loss, _ = self.loss.value_loss(sample)
-            _step(self.optimizers["critic"], q_loss, clip)
-            if index % agent.loss.policy_delay == 0:
-                self.target_updater.step()
-            bc, q, done = bc + bc_loss.item(), q + q_loss.item(), done + 1
-        return {"pretrain/bc": bc / max(done, 1), "pretrain/qvalue": q / max(done, 1)}
-
-
-def _step(optimizer: torch.optim.Optimizer, objective: torch.Tensor, clip: float) -> None:
-    optimizer.zero_grad(set_to_none=True)
-    objective.backward()
-    params = [p for group in optimizer.param_groups for p in group["params"]]
-    torch.nn.utils.clip_grad_norm_(params, clip)
-    optimizer.step()
 
 
 def _write_config(config: RunConfig, run_dir: Path) -> None:

@@ -118,7 +118,7 @@ def _tensorboard_logger(log_dir: Path):
             "tensorboard: true needs the tensorboard package; "
             'install it with pip install "swarm-marl[tensorboard]"'
         )
-    from torchrl.record.loggers import TensorboardLogger
+    from torchrl.record.loggers import TensorboardLogger  # needs the optional tensorboard
 
     return TensorboardLogger(exp_name=log_dir.name, log_dir=str(log_dir.parent))
 
@@ -193,8 +193,9 @@ BASELINE_STYLES = {"heuristic": ("#2ca02c", "--"), "random": ("#7f7f7f", ":")}
 
 def _new_axes():
     """A 7 x 4 inch figure with one axes, drawn off-screen (Agg)."""
+    # matplotlib imports slowly and only plots need it
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # (slow, as above)
 
     figure = Figure(figsize=(7, 4), dpi=100)
     FigureCanvasAgg(figure)

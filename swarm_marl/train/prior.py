@@ -22,8 +22,10 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
 from swarm_marl.config import ScenarioConfig
-from swarm_marl.observation import observation_size
+from swarm_marl.core.observation_layout import observation_size
+from swarm_marl.sides.baselines import HeuristicCommander
 from swarm_marl.train.builders import side_keys
+from swarm_marl.train.policy import load_policy
 from swarm_marl.train.transitions import replay_rows
 
 
@@ -33,8 +35,6 @@ class HeuristicPolicy(TensorDictModuleBase):
 
     def __init__(self, env: EnvBase, seed: int = 0) -> None:
         super().__init__()
-        from swarm_marl.baselines import HeuristicCommander
-
         self.parts = getattr(env, "parts", None) or [env]
         self.commanders = [HeuristicCommander(seed=seed + i) for i in range(len(self.parts))]
         self.action_key = side_keys("commander")["action"]
@@ -81,8 +81,6 @@ def prior_policy(source: str, env: EnvBase, side: str = "commander", seed: int =
     if source == "heuristic":
         return HeuristicPolicy(env, seed)
     if source.startswith("policy:"):
-        from swarm_marl.train.policy import load_policy
-
         agent, payload = load_policy(source.partition(":")[2], side)
         _check_policy_fits(source, ScenarioConfig.model_validate(payload["scenario"]), env)
         return agent.actor

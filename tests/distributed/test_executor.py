@@ -12,13 +12,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from swarm_marl import distributed
 from swarm_marl.cli import main
 from swarm_marl.config.loading import ConfigError
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.config import JobsRayConfig, load_selfplay_config
 from swarm_marl.selfplay.loop import run_selfplay
 from swarm_marl.selfplay.payoff import PayoffTable
+from swarm_marl.selfplay.ray_jobs import RayJobMap
 from swarm_marl.selfplay.tournament import gather_entrants, run_tournament
 from tests.selfplay.test_loop import SMALL_SWARMS, TINY
 
@@ -78,7 +78,7 @@ def test_a_selfplay_run_on_ray_writes_the_local_payoff_table(local_run, ray_inst
 
     def counting(pending):
         calls.extend(job.name for job in pending)
-        yield from distributed.RayJobMap(resumed.ray)(pending)
+        yield from RayJobMap(resumed.ray)(pending)
 
     assert run_selfplay(resumed, run, resume=True, job_map=counting) == 0
     assert calls == []
@@ -122,7 +122,7 @@ def test_a_job_whose_worker_dies_is_retried_and_recorded_once(local_run, ray_ins
     entrants = gather_entrants([local_run], ["direct"])
     victim = f"payoff/{local_run.name}/commander/g000|scripted:direct"
     hook = KillFirstAttempt(tmp_path, victim)
-    job_map = distributed.RayJobMap(JobsRayConfig(max_retries=2), worker_hook=hook)
+    job_map = RayJobMap(JobsRayConfig(max_retries=2), worker_hook=hook)
     options = {"scenario": "paper_s1", "episodes": 2, "seed": 3, "overrides": SMALL_SWARMS}
     table = run_tournament(entrants, tmp_path / "ray", job_map=job_map, **options)
     reference = run_tournament(entrants, tmp_path / "local", **options)
@@ -148,7 +148,7 @@ def test_a_job_that_fails_by_itself_is_not_retried(ray_instance, tmp_path):
         seed=0,
         output=tmp_path / "entry.json",
     )
-    job_map = distributed.RayJobMap(JobsRayConfig(), worker_hook=KillFirstAttempt(tmp_path, ""))
+    job_map = RayJobMap(JobsRayConfig(), worker_hook=KillFirstAttempt(tmp_path, ""))
     with pytest.raises(ConfigError, match="not a driver spec"):
         list(job_map([job]))
     assert len(_attempts(tmp_path, job)) == 1

@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from swarm_marl.cli import main
+from swarm_marl.cluster import RAY_EXTRA, require_ray
 from swarm_marl.config.loading import ConfigError
-from swarm_marl.distributed import RAY_EXTRA, require_ray
 from swarm_marl.selfplay.config import load_selfplay_config
 from swarm_marl.selfplay.loop import run_selfplay
 from swarm_marl.train import builders, load_run_config
@@ -44,7 +44,7 @@ def test_the_ray_executor_names_the_extra_before_touching_the_run_folder(no_ray,
 
 
 def test_a_tournament_on_ray_without_ray_exits_with_the_message(no_ray, tmp_path, capsys):
-    from swarm_marl.snapshots import save_policy
+    from swarm_marl.sides.policy_files import save_policy
 
     config = load_run_config("s1_only", "td3_small", ["agent.network.features=8"])
     stage = config.curriculum.stages[0]

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from swarm_marl import make_torchrl_env, swarm_engagement_v0
-from swarm_marl.envs.gymnasium_env import ENV_ID
+from swarm_marl.views.gymnasium_env import ENV_ID
 
 SIZE = 21
 

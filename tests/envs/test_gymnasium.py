@@ -7,8 +7,8 @@ from gymnasium.utils.env_checker import check_env
 
 import swarm_marl  # noqa: F401  (registers the ids)
 from swarm_marl.config import ConfigError
-from swarm_marl.envs.gymnasium_env import ENV_ID
 from swarm_marl.paths import available_names
+from swarm_marl.views.gymnasium_env import ENV_ID
 
 SCENARIOS = available_names("envs")
 

@@ -5,7 +5,7 @@ import pytest
 from PIL import Image
 
 from swarm_marl import swarm_engagement_v0
-from swarm_marl.envs.render import write_video
+from swarm_marl.views.render import write_video
 
 
 def frames(count=4):

@@ -24,11 +24,11 @@ from torchrl.envs.utils import check_env_specs
 
 from swarm_marl import make_torchrl_env, swarm_engagement_v0
 from swarm_marl.adversaries.base import make_strategy
-from swarm_marl.baselines import HeuristicCommander, RandomCommander
 from swarm_marl.config import load_scenario
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.paths import available_names
+from swarm_marl.sides.baselines import HeuristicCommander, RandomCommander
 
 ROOT = Path(__file__).resolve().parents[2]
 SCALE_DIR = ROOT / "envs" / "scale"

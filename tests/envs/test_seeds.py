@@ -22,9 +22,9 @@ def first_observation_aec(seed):
 
 
 def first_observation_gymnasium(seed):
-    return gymnasium.make(swarm_marl.envs.gymnasium_env.ENV_ID, scenario=SCENARIO).reset(seed=seed)[
-        0
-    ]
+    return gymnasium.make(swarm_marl.views.gymnasium_env.ENV_ID, scenario=SCENARIO).reset(
+        seed=seed
+    )[0]
 
 
 def first_observation_torchrl_set_seed(seed):

@@ -178,7 +178,7 @@ FORKED_WORKERS = textwrap.dedent(
     import supersuit as ss
     from stable_baselines3 import PPO
     import swarm_marl
-    from swarm_marl.baselines import RandomCommander
+    from swarm_marl.sides.baselines import RandomCommander
 
     multiprocessing.set_start_method("fork", force=True)
     # The parent runs torch ops on its thread pool before SuperSuit forks its workers.

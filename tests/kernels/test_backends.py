@@ -9,10 +9,10 @@ import pytest
 import torch
 from scipy import stats
 
-from swarm_marl.baselines import HeuristicCommander, RandomCommander
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
+from swarm_marl.sides.baselines import HeuristicCommander, RandomCommander
 
 SHIPPED = ("paper_easy", "paper_s1", "paper_s2", "paper_s3")
 

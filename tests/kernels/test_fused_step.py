@@ -11,12 +11,11 @@ from __future__ import annotations
 import pytest
 import torch
 
-from swarm_marl.adversaries.strategies import Spread
-from swarm_marl.bench import BenchActions, worst_case_overrides
+from swarm_marl.adversaries.strategies import Spread, strategy_kernel
+from swarm_marl.bench.measure import BenchActions, worst_case_overrides
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.kernels.backend import PARALLEL_FROM
+from swarm_marl.kernels.parallel import PARALLEL_FROM
 from swarm_marl.kernels.step import BLOCK
-from swarm_marl.kernels.strategies import strategy_kernel
 
 PROBABILISTIC = {
     "engagement.kill_probability": 0.5,
@@ -40,8 +39,8 @@ def _engines(scenario: str, num_envs: int, overrides: dict) -> tuple:
     fused, separate = (
         SwarmEngagement(scenario, num_envs=num_envs, seed=7, overrides=overrides) for _ in range(2)
     )
-    assert fused._fused is not None
-    separate._fused = None  # the kernels one by one
+    assert fused.use_fused_step
+    separate.use_fused_step = False  # the kernels one by one
     return fused, separate
 
 
@@ -59,8 +58,8 @@ def _snapshot(engine: SwarmEngagement, outcome) -> list[torch.Tensor]:
         fit = summary.fit
         tensors += [fit.weights, fit.means, fit.covariances, fit.mean_log_likelihood]
         tensors += [fit.converged, fit.responsibilities, summary.alive_fraction, summary.motion]
-    tensors += [engine.observer._warm, engine.step_count, *engine.episode_totals.values()]
-    tensors += list(engine.group_controller._memory["commander"])
+    tensors += [engine.observer.warm, engine.step_count, *engine.episode_totals.values()]
+    tensors += list(engine.group_controller.memory["commander"])
     for stream in engine.random_streams:
         tensors += list(stream.get_state().values())
     return tensors
@@ -92,11 +91,11 @@ def test_fused_step_equals_the_separate_kernels(case):
 
 
 def test_fused_step_only_where_the_sides_allow_it():
-    assert SwarmEngagement("paper_s1")._fused is not None  # spread
-    assert SwarmEngagement("paper_s1", adversary="scripted:direct")._fused is not None
-    assert SwarmEngagement("paper_s2")._fused is None  # waves: no kernel
-    assert SwarmEngagement("paper_s1", adversary="external")._fused is None
-    assert SwarmEngagement("paper_s1", backend="torch")._fused is None
+    assert SwarmEngagement("paper_s1").use_fused_step  # spread
+    assert SwarmEngagement("paper_s1", adversary="scripted:direct").use_fused_step
+    assert SwarmEngagement("paper_s2").use_fused_step is False  # waves: no kernel
+    assert SwarmEngagement("paper_s1", adversary="external").use_fused_step is False
+    assert SwarmEngagement("paper_s1", backend="torch").use_fused_step is False
 
 
 def test_only_the_built_in_classes_have_a_kernel():

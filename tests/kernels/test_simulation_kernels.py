@@ -9,7 +9,6 @@ import pytest
 import torch
 from numba import njit
 
-from swarm_marl.baselines import pursuit_controls
 from swarm_marl.config import load_scenario
 from swarm_marl.core.dynamics import rollout
 from swarm_marl.engine import SwarmEngagement
@@ -21,6 +20,7 @@ from swarm_marl.kernels.engagement import (
     find_contacts_env,
     simulate,
 )
+from swarm_marl.sides.baselines import pursuit_controls
 
 CONFIG = load_scenario("paper_s1")
 PARAMS = dynamics_params(CONFIG.dynamics)

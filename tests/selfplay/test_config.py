@@ -8,6 +8,8 @@ import yaml
 from swarm_marl.cli import main
 from swarm_marl.config import ConfigError
 from swarm_marl.selfplay.config import load_saved_selfplay_config, load_selfplay_config
+from swarm_marl.selfplay.paths import RunPaths
+from swarm_marl.selfplay.plan import best_response_run_config
 
 
 @pytest.mark.parametrize("name", ["selfplay", "selfplay_smoke"])
@@ -45,15 +47,11 @@ def test_bad_values_name_the_key(override, message):
 
 
 def test_role_overrides_reach_only_their_role(tmp_path):
-    from swarm_marl.selfplay.loop import SelfPlayRun
-
     config = load_selfplay_config(
         "selfplay_smoke",
         ["role_overrides={commander: [agent.prior.source=heuristic, agent.prior.frames=512]}"],
     )
-    run = SelfPlayRun.__new__(SelfPlayRun)  # only the config and pool paths are needed
-    run.config, run.run_dir = config, tmp_path
-    commander = run._run_config("commander", 0, 1000)
+    commander = best_response_run_config(config, RunPaths(tmp_path), "commander", 0, 1000)
     assert commander["agent"]["prior"]["source"] == "heuristic"
     assert commander["agent"]["prior"]["frames"] == 512
     with pytest.raises(

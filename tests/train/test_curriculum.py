@@ -6,7 +6,7 @@ from torchrl.envs.utils import check_env_specs
 from swarm_marl.config import ConfigError
 from swarm_marl.train.config import CurriculumConfig, load_run_config
 from swarm_marl.train.curriculum import Curriculum
-from swarm_marl.train.mixture import ScenarioMixtureEnv, split_batch
+from swarm_marl.train.scenario_mix import ScenarioMixtureEnv, split_batch
 
 
 def curriculum(**promotion):

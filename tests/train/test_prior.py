@@ -4,10 +4,10 @@ cloning, a run."""
 import pytest
 import torch
 
-from swarm_marl.baselines import HeuristicCommander
 from swarm_marl.cli import main
 from swarm_marl.config import ConfigError
-from swarm_marl.snapshots import save_policy
+from swarm_marl.sides.baselines import HeuristicCommander
+from swarm_marl.sides.policy_files import save_policy
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.loop import Learner
 from swarm_marl.train.metrics import read_metrics

@@ -9,7 +9,7 @@ import torch
 
 from swarm_marl.cli import main
 from swarm_marl.config import ConfigError
-from swarm_marl.snapshots import load_policy_file, save_policy, state_dict_hash
+from swarm_marl.sides.policy_files import load_policy_file, save_policy, state_dict_hash
 from swarm_marl.train import CheckpointError, load_checkpoint, load_run_config, train
 from swarm_marl.train.builders import make_actor, stage_scenario_config
 from swarm_marl.train.metrics import read_metrics

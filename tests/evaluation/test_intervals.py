@@ -6,11 +6,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from swarm_marl.intervals import (
+from swarm_marl.evaluation.intervals import (
     aggregate_iqm,
     aggregate_mean,
+    aggregate_min,
     iqm,
     iqm_difference,
+    mean_ci,
     pooled_ratio,
     probability_of_improvement,
     run_scores,
@@ -235,3 +237,39 @@ def test_iqm_difference_interval_separates_shifted_groups():
     )
     low, high = stratified_bootstrap_ci(better, worse, statistic=iqm_difference)
     assert 2.0 < low < 3.0 < high < 4.0
+
+
+# ---------------------------------------------------------------- one sample, worst run
+
+
+def test_mean_ci_is_the_one_run_one_task_bootstrap():
+    episodes = np.random.default_rng(6).normal(-1.0, 2.0, size=48)
+    mean, low, high = mean_ci(episodes, reps=5000, seed=3)
+    assert mean == pytest.approx(episodes.mean())
+    assert (low, high) == stratified_bootstrap_ci(
+        episodes[None, None], statistic=aggregate_mean, reps=5000, seed=3
+    )
+    reference = stats.bootstrap(
+        (episodes,), np.mean, n_resamples=20_000, method="percentile", random_state=0
+    ).confidence_interval
+    spread = reference.high - reference.low
+    assert low == pytest.approx(reference.low, abs=0.05 * spread)
+    assert high == pytest.approx(reference.high, abs=0.05 * spread)
+    assert mean_ci(np.full(16, 4.0)) == (4.0, 4.0, 4.0)
+    with pytest.raises(ValueError, match="1-D sample"):
+        mean_ci(np.zeros((2, 3)))
+
+
+def test_aggregate_min_is_the_lowest_run_score():
+    assert aggregate_min(np.array([[3.0, 1.0], [2.0, 5.0]])) == 1.0
+    batch = np.array([[[4.0, 2.0]], [[0.5, 9.0]]])  # (reps=2, R=1, T=2)
+    np.testing.assert_array_equal(aggregate_min(batch), [2.0, 0.5])
+
+
+def test_worst_seed_interval_resamples_episodes_within_each_seed():
+    # seeds as tasks of one run each: seed 0 is 40 or 0 per episode, seed 1 always 30
+    scores = np.array([[[40.0, 0.0], [30.0, 30.0]]])  # (R=1, T=2 seeds, E=2)
+    low, high = stratified_bootstrap_ci(scores, statistic=aggregate_min, reps=4000)
+    assert (low, high) == (0.0, 30.0)  # resampled seed 0 mean: 0, 20 or 40
+    constant = np.array([[[5.0] * 4, [7.0] * 4]])
+    assert stratified_bootstrap_ci(constant, statistic=aggregate_min) == (5.0, 5.0)

@@ -19,109 +19,32 @@ from __future__ import annotations
 import random
 from collections.abc import Iterable, Mapping, Sequence
 from contextlib import AbstractContextManager, nullcontext
-from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import torch
 
 from swarm_marl.adversaries import AttackStrategy, EngagementView
 from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario
-from swarm_marl.control import DecodedAction, GroupController, check_action
-from swarm_marl.core import (
-    BatchRandom,
-    SpawnDistribution,
-    resolve_engagement,
-    rollout,
-)
+from swarm_marl.core import BatchRandom, SpawnDistribution
 from swarm_marl.core.memory import check_memory
+from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.core.rng import Seed, check_seeds
-from swarm_marl.core.sides import Side
-from swarm_marl.drivers import Driver, PoolDriver, ScriptedDriver, make_driver
-from swarm_marl.observation import SwarmObserver, observation_size
-from swarm_marl.opponents import SideSpec, parse_side_spec
+from swarm_marl.core.sides import SIDES, Side
+from swarm_marl.engine.backend import Backend, choose_backend, make_backend
+from swarm_marl.engine.control import DecodedAction
+from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS, StepOutcome
+from swarm_marl.engine.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.profiling import PhaseTimer
-from swarm_marl.rewards import adversary_reward, commander_reward_terms
+from swarm_marl.sides.drivers import Driver, PoolDriver, ScriptedDriver, make_driver
+from swarm_marl.sides.policies import SideSpec, parse_side_spec
 from swarm_marl.stats import GaussianMixtureFit
-
-if TYPE_CHECKING:
-    from swarm_marl.kernels.backend import FusedStep, HostViews
-
-COUNTER_KEYS = (
-    "eliminated",  # adversary units eliminated by controlled units
-    "superiority_kills",  # of those, with >= 2 controlled units in contact
-    "leaked",  # adversary units that reached the asset
-    "adversary_exited",  # adversary units that left the map
-    "commander_destroyed",  # controlled units destroyed by adversary contact
-    "commander_expended",  # controlled units consumed by their own kill
-    "commander_exited",  # controlled units that left the map
-    "lost",  # controlled units gone this step: destroyed + expended + exited
-)
-"""Per-step event counts reported by `step_controls`, each (B,) int64."""
-STEP_COUNTERS = (*COUNTER_KEYS, "commander_alive", "adversary_alive")
-"""`StepOutcome.counters`: the events, then each side's units alive after the step."""
 
 # Salts keep the random streams of different consumers apart under one seed.
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
-SIDES = ("commander", "adversary")
 _POOL_SALTS = {"commander": 61, "adversary": 67}  # per-side streams of pool draws
 _NO_PHASE = nullcontext()
-
-
-def choose_backend(config: ScenarioConfig, device: torch.device) -> str:
-    """The backend `config.backend` asks for on `device` (`auto`: numba on a CPU).
-
-    numba runs on the CPU only, and the scikit-learn statistics are a torch-backend
-    reference, so `auto` picks torch for those; asking for numba there is an error.
-    """
-    wanted = config.backend
-    if wanted == "auto":
-        return "numba" if device.type == "cpu" and config.stats_backend == "torch" else "torch"
-    if wanted == "numba" and device.type != "cpu":
-        raise ConfigError(f"backend: numba runs on the CPU only, not on {device}; use torch")
-    if wanted == "numba" and config.stats_backend != "torch":
-        raise ConfigError("backend: stats_backend=sklearn needs backend torch (or auto)")
-    return wanted
-
-
-class HostTensors(Mapping[str, torch.Tensor]):
-    """Read-only mapping of (B,) numpy arrays seen as CPU tensors that share their
-    memory, each made on its first read (at B = 1 making a tensor costs more than the
-    step's arithmetic, and most steps' counters and reward terms are never read)."""
-
-    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
-        self._arrays = arrays
-        self._tensors: dict[str, torch.Tensor] = {}
-
-    def __getitem__(self, key: str) -> torch.Tensor:
-        tensor = self._tensors.get(key)
-        if tensor is None:
-            tensor = self._tensors[key] = torch.from_numpy(self._arrays[key])
-        return tensor
-
-    def __iter__(self):
-        return iter(self._arrays)
-
-    def __len__(self) -> int:
-        return len(self._arrays)
-
-    def __repr__(self) -> str:
-        return f"HostTensors({dict(self)!r})"
-
-
-@dataclass
-class StepOutcome:
-    """Result of one decision step; every tensor is (B,)."""
-
-    reward: torch.Tensor  # commander reward, float32
-    adversary_reward: torch.Tensor  # float32
-    reward_terms: Mapping[str, torch.Tensor]  # weighted commander terms, sum = reward
-    terminated: torch.Tensor  # bool: a side has no units left
-    truncated: torch.Tensor  # bool: max_cycles reached without termination
-    counters: Mapping[str, torch.Tensor]  # COUNTER_KEYS plus alive counts, int64
-    observations: dict[str, torch.Tensor] | None = None  # per side (B, D), from `step`
-    decoded: dict[str, DecodedAction] | None = None  # per side decoded high-level action
 
 
 class SwarmEngagement:
@@ -133,7 +56,7 @@ class SwarmEngagement:
         device: torch device of every state tensor.
         seed: seed of the first reset; None draws one from the OS.
         overrides: dotted config overrides (`["engagement.kill_probability=0.5"]`).
-        adversary: who drives the attackers (see `swarm_marl.opponents`): None (the
+        adversary: who drives the attackers (see `swarm_marl.sides.policies`): None (the
             scenario's scripted strategy), `"scripted:<name>"`, `"policy:<path>"`,
             `"pool:<folder>"`, or `"external"` (the caller passes its action every step).
         commander: who drives the controlled swarm: `"external"` (default),
@@ -179,13 +102,6 @@ class SwarmEngagement:
         }
         """Each swarm's units (state, alive mask), spawn distribution and decoding stream."""
         self.asset = torch.tensor(cfg.asset.position, device=self.device)
-        self.map_bound = torch.tensor(
-            [
-                cfg.map.width / 2 + cfg.map.out_of_bounds_margin,
-                cfg.map.height / 2 + cfg.map.out_of_bounds_margin,
-            ],
-            device=self.device,
-        )
 
         self.timer = PhaseTimer(enabled=False)
         """Set `timer.enabled = True` to account step time per phase (benchmarks)."""
@@ -199,23 +115,11 @@ class SwarmEngagement:
         self.spawn_rng = BatchRandom(num_envs, self.device, salt=_SPAWN_SALT)
         self.engagement_rng = BatchRandom(num_envs, self.device, salt=_ENGAGEMENT_SALT)
         self.stats_rng = BatchRandom(num_envs, self.device, salt=_STATS_SALT)
-        if self.backend == "numba":
-            from swarm_marl.kernels.backend import (
-                HostViews,
-                NumbaGroupController,
-                NumbaObserver,
-                Simulator,
-            )
-
-            self._simulator: Simulator | None = Simulator(cfg)
-            self.observer = NumbaObserver(cfg, num_envs, self.device, self.stats_rng)
-            self.group_controller = NumbaGroupController(cfg, self.device)
-            self._views: HostViews | None = HostViews()
-        else:
-            self._simulator = None
-            self._views = None
-            self.observer = SwarmObserver(cfg, num_envs, self.device, self.stats_rng)
-            self.group_controller = GroupController(cfg, self.device)
+        self._backend: Backend = make_backend(
+            self.backend, cfg, num_envs, self.device, self.stats_rng, self.timer
+        )
+        self.observer = self._backend.observer
+        self.group_controller = self._backend.group_controller
         self.observation_size = observation_size(cfg)
         self.action_size = cfg.action.action_size
         self.last_decoded: dict[str, DecodedAction] = {}
@@ -232,12 +136,10 @@ class SwarmEngagement:
             for side, spec in specs.items()
         }
         """The driver of each side the caller does not act for (None: external)."""
-        self._fused: FusedStep | None = None
-        """The one-kernel `step` where the sides allow it (numba backend)."""
-        if self.backend == "numba":
-            from swarm_marl.kernels.backend import FusedStep
-
-            self._fused = FusedStep.for_engine(self)
+        commander_external = self.drivers["commander"] is None
+        self.use_fused_step = commander_external and self._backend.fuses(self.strategy)
+        """Whether `step` runs as one fused call of the backend (same outcome, draws and
+        state as the phases one by one); set False to run the phases one by one."""
 
         self.step_count = torch.zeros(num_envs, dtype=torch.int64, device=self.device)
         self.episode_totals = {
@@ -284,11 +186,7 @@ class SwarmEngagement:
     @property
     def time(self) -> torch.Tensor:
         """(B,) seconds since each episode began."""
-        dt = self.config.dynamics.decision_dt
-        if self._views is not None:  # numpy: a tenth of torch's per-op cost at small B
-            steps = self._views("step_count", self.step_count)
-            return torch.from_numpy(steps.astype(np.float32) * np.float32(dt))
-        return self.step_count.to(torch.float32) * dt
+        return self._backend.elapsed(self.step_count, self.config.dynamics.decision_dt)
 
     # One swarm's fields under their older names (the sides own them).
     commander_state = Side.field("commander", "state")
@@ -418,105 +316,45 @@ class SwarmEngagement:
         self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor
     ) -> StepOutcome:
         """`step_controls` on controls known to be valid (B, N, 2) float32 tensors."""
-        if self._simulator is not None:
-            with self._phase("simulation"):
-                events = self._simulator.step(self, commander_controls, adversary_controls)
-        else:
-            events = self._simulate_torch(commander_controls, adversary_controls)
+        controls = {"commander": commander_controls, "adversary": adversary_controls}
+        with self._phase("simulation"):
+            events = self._backend.simulate(self.sides, controls, self.engagement_rng)
         with self._phase("bookkeeping"):
             return self._score(events)
 
-    def _simulate_torch(
-        self, commander_controls: torch.Tensor, adversary_controls: torch.Tensor
-    ) -> dict[str, torch.Tensor]:
-        """Roll out, resolve contacts and leaks, move units, remove the out-of-map."""
-        cfg, timer = self.config, self.timer
-        commander, adversary = self.sides["commander"], self.sides["adversary"]
-        with timer.phase("dynamics"):
-            commander_path = rollout(commander.state, commander_controls, cfg.dynamics)
-            adversary_path = rollout(adversary.state, adversary_controls, cfg.dynamics)
-        outcome = resolve_engagement(
-            adversary_path,
-            commander_path,
-            adversary.alive,
-            commander.alive,
-            cfg.engagement,
-            cfg.asset,
-            self.engagement_rng,
-            timer,
-        )
-        with timer.phase("bookkeeping"):
-            # Units alive at the start move on; the dead stay where they were.
-            commander.state = torch.where(
-                commander.alive[..., None], commander_path.final, commander.state
-            )
-            adversary.state = torch.where(
-                adversary.alive[..., None], adversary_path.final, adversary.state
-            )
-            commander_out = self._outside_map(commander.state) & outcome.commander_alive
-            adversary_out = self._outside_map(adversary.state) & outcome.adversary_alive
-            commander.alive = outcome.commander_alive & ~commander_out
-            adversary.alive = outcome.adversary_alive & ~adversary_out
-            return {
-                "eliminated": outcome.eliminated,
-                "superiority_kills": outcome.superiority_kills,
-                "leaked": outcome.leaked,
-                "adversary_exited": adversary_out.sum(1),
-                "commander_destroyed": outcome.commander_destroyed,
-                "commander_expended": outcome.commander_expended,
-                "commander_exited": commander_out.sum(1),
-            }
-
     def _score(self, events: dict[str, Any]) -> StepOutcome:
-        """Count a simulated step's events, weight rewards and end episodes.
-
-        `events` are (B,) torch tensors (torch backend) or numpy arrays (numba backend,
-        whose bookkeeping then runs on numpy views of the engine's CPU tensors: a
-        tenth of the per-op cost of torch at small B).
-        """
-        views = self._views
-        if views is not None:
-            step_count = views("step_count", self.step_count)
-            totals = {key: views(key, total) for key, total in self.episode_totals.items()}
-            alive = {name: side.alive.numpy() for name, side in self.sides.items()}
-        else:
-            step_count, totals = self.step_count, self.episode_totals
-            alive = {name: side.alive for name, side in self.sides.items()}
+        """Count a simulated step's (B,) events, weight rewards and end episodes, on the
+        backend's arrays (numba: numpy views of the engine's CPU tensors, a tenth of the
+        per-op cost of torch at small B)."""
+        backend = self._backend
+        step_count = backend.array("step_count", self.step_count)
         step_count += 1
         counters = dict(events)
         destroyed, expended = events["commander_destroyed"], events["commander_expended"]
         counters["lost"] = destroyed + expended + events["commander_exited"]
         for key in COUNTER_KEYS:
-            totals[key] += counters[key]
-        counters["commander_alive"] = alive["commander"].sum(1)
-        counters["adversary_alive"] = alive["adversary"].sum(1)
+            total = backend.array(key, self.episode_totals[key])
+            total += counters[key]
+        for name, side in self.sides.items():
+            counters[f"{name}_alive"] = backend.array(f"{name}.alive", side.alive).sum(1)
         return self._outcome(counters)
 
     def _outcome(self, counters: dict[str, Any]) -> StepOutcome:
         """Weight a counted step's rewards and end episodes (`STEP_COUNTERS` in, (B,) each)."""
-        cfg = self.config
-        if self._views is not None:
-            step_count = self._views("step_count", self.step_count)
-            tensor = torch.from_numpy
-        else:
-            step_count, tensor = self.step_count, torch.as_tensor
+        cfg, backend = self.config, self._backend
+        step_count = backend.array("step_count", self.step_count)
         terms = commander_reward_terms(counters, cfg.reward)
         reward = sum(terms.values())
         terminated = (counters["adversary_alive"] == 0) | (counters["commander_alive"] == 0)
         truncated = (step_count >= cfg.max_cycles) & ~terminated
         adversary = adversary_reward(counters, reward, cfg.adversary_reward)
-        if self._views is not None:
-            terms, counters = HostTensors(terms), HostTensors(counters)
-        else:
-            terms = {key: tensor(value) for key, value in terms.items()}
-            counters = {key: tensor(value) for key, value in counters.items()}
         return StepOutcome(
-            reward=tensor(reward),
-            adversary_reward=tensor(adversary),
-            reward_terms=terms,
-            terminated=tensor(terminated),
-            truncated=tensor(truncated),
-            counters=counters,
+            reward=backend.tensor(reward),
+            adversary_reward=backend.tensor(adversary),
+            reward_terms=backend.tensors(terms),
+            terminated=backend.tensor(terminated),
+            truncated=backend.tensor(truncated),
+            counters=backend.tensors(counters),
         )
 
     # ------------------------------------------------------------------ high level
@@ -545,31 +383,13 @@ class SwarmEngagement:
         )
         return self.last_observations
 
-    def _time_left(self) -> torch.Tensor | np.ndarray:
+    def _time_left(self) -> Any:
         """(B,) float32 fraction of the episode's decision steps left."""
-        cycles = self.config.max_cycles
-        if self._views is not None:  # the same float32 operations in numpy
-            steps = self._views("step_count", self.step_count).astype(np.float32)
-            one = np.float32(1.0)
-            return one - np.clip(steps / np.float32(cycles), np.float32(0.0), one)
-        return 1.0 - (self.step_count.float() / cycles).clamp(0.0, 1.0)
+        return self._backend.time_left(self.step_count, self.config.max_cycles)
 
     def _check_action(self, side: str, action: Any) -> torch.Tensor:
-        """`control.check_action`; float32 CPU tensors of the right shape take a numpy
-        shortcut (same checks, same clipped values), anything else goes through it."""
-        if (
-            self._views is not None
-            and isinstance(action, torch.Tensor)
-            and action.dtype == torch.float32
-            and action.device.type == "cpu"
-            and not action.requires_grad
-            and tuple(action.shape) == (self.num_envs, self.action_size)
-        ):
-            values = action.numpy()
-            if np.isfinite(values).all():  # clip: maximum then minimum (np.clip is slower)
-                clipped = np.maximum(values, np.float32(-1.0))
-                return torch.from_numpy(np.minimum(clipped, np.float32(1.0), out=clipped))
-        return check_action(side, action, self.num_envs, self.action_size)
+        """`control.check_action` (the backend's, which may take a faster path)."""
+        return self._backend.check_action(side, action, self.num_envs, self.action_size)
 
     def decode(self, side: str, action: torch.Tensor) -> DecodedAction:
         """Turn one side's (B, 1+4G) action into per-unit controls (see `control`)."""
@@ -597,7 +417,7 @@ class SwarmEngagement:
             if given[side] is None:
                 raise ValueError(f"{side} is external: pass {side}_action to step")
             checked[side] = self._check_action(side, given[side])
-        if self._fused is not None and not self.timer.enabled:  # the timer needs phases
+        if self.use_fused_step and not self.timer.enabled:  # the timer needs phases
             return self._step_fused(checked["commander"])
         decoded: dict[str, DecodedAction] = {}
         controls: dict[str, torch.Tensor] = {}
@@ -624,16 +444,14 @@ class SwarmEngagement:
         return outcome
 
     def _step_fused(self, commander_action: torch.Tensor) -> StepOutcome:
-        """`step` in one kernel call (`kernels.step`): the same outcome, draws and state."""
-        decoded, counters, observations = self._fused.step(self, commander_action)
+        """`step` in one backend call: the same outcome, draws and state."""
+        decoded, counters, observations = self._backend.step_fused(
+            commander_action, self.sides, self.engagement_rng, self.step_count, self.episode_totals
+        )
         outcome = self._outcome(counters)
         self.last_observations = outcome.observations = observations
         outcome.decoded = self.last_decoded = {"commander": decoded}
         return outcome
-
-    def _outside_map(self, state: torch.Tensor) -> torch.Tensor:
-        """(B, N) True where a unit lies beyond the map plus its margin."""
-        return (state[..., :2].abs() > self.map_bound).any(dim=-1)
 
     def zero_controls(self, side: str = "commander") -> torch.Tensor:
         """(B, N, 2) zero controls for `side` (units keep their speed and turn rate)."""
@@ -679,7 +497,7 @@ class SwarmEngagement:
             "last_observations": dict(self.last_observations),
             "last_decoded": dict(self.last_decoded),
             "latest": dict(self.observer.latest),
-            "previous": dict(self.observer._previous),
+            "previous": dict(self.observer.previous),
         }
 
     def load_step_state(self, saved: Mapping[str, Any]) -> None:
@@ -694,7 +512,7 @@ class SwarmEngagement:
         self.last_observations = saved["last_observations"]
         self.last_decoded = saved["last_decoded"]
         self.observer.latest = saved["latest"]
-        self.observer._previous = saved["previous"]
+        self.observer.previous = saved["previous"]
 
 
-__all__ = ["COUNTER_KEYS", "STEP_COUNTERS", "StepOutcome", "SwarmEngagement"]
+__all__ = ["COUNTER_KEYS", "STEP_COUNTERS", "StepOutcome", "SwarmEngagement", "choose_backend"]

@@ -1,57 +1,83 @@
-"""The numba backend of `SwarmEngagement`: simulation, observation and decoding kernels.
+"""The numba backend: simulation, observation and decoding as compiled CPU kernels.
 
-Each class has the interface of its torch counterpart (the engine's `_simulate_torch`,
-`SwarmObserver`, `GroupController`) and keeps its state in the same torch tensors,
-which cross to the kernels as `.numpy()` views (no copies). Small batches run the
-kernels' serial drivers; from `PARALLEL_FROM` environments on, `prange` spreads
-environments over the CPU's threads.
+`NumbaBackend` satisfies `engine.backend.Backend`. Its parts have the interface of
+their torch counterparts (`TorchBackend.simulate`, `SwarmObserver`, `GroupController`)
+and keep their state in the same torch tensors, which cross to the kernels as
+`.numpy()` views (no copies). The kernels pick serial or `prange` drivers by batch size
+(`kernels.parallel.runs_parallel`).
 
 At B = 1 a kernel call costs a few microseconds and so does every torch op around
 it, so the glue here avoids torch ops: numpy views of the long-lived tensors (random
 streams, group memory) are made once (`HostViews`), outputs are fresh numpy arrays
-the kernels fill completely, and bookkeeping is done on numpy views. `FusedStep`
+the kernels fill completely, and bookkeeping is done on numpy views. `step_fused`
 goes further for the common case (external commander, built-in `direct`/`spread`
-attackers): the whole decision step is one kernel call over the classes' own buffers.
+attackers): the whole decision step is one kernel call over the parts' own buffers.
 """
 
 from __future__ import annotations
 
 import operator
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
+from swarm_marl.adversaries.strategies import strategy_kernel
 from swarm_marl.config import ScenarioConfig
-from swarm_marl.control import DecodedAction, GroupController
-from swarm_marl.engine import COUNTER_KEYS, STEP_COUNTERS
+from swarm_marl.core.sides import SIDES
+from swarm_marl.engine.control import DecodedAction, GroupController, check_action
+from swarm_marl.engine.observation import SwarmObserver, SwarmSummary
+from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS
 from swarm_marl.kernels.decode import decode, decode_params
 from swarm_marl.kernels.dynamics import dynamics_params
 from swarm_marl.kernels.engagement import (
     COUNT_COLUMNS,
     RANDOM_STREAMS,
     engagement_params,
-    parallel_chunks,
     simulate,
 )
 from swarm_marl.kernels.observe import COLD, COLD_DRAWS, KEEP, WARM, observation_params, observe
+from swarm_marl.kernels.parallel import parallel_chunks, runs_parallel
 from swarm_marl.kernels.step import step as fused_step
-from swarm_marl.kernels.strategies import steering_params, strategy_kernel
-from swarm_marl.observation import SwarmObserver, SwarmSummary
+from swarm_marl.kernels.strategies import steering_params
 from swarm_marl.stats import GaussianMixtureFit
 
 if TYPE_CHECKING:
-    from swarm_marl.engine import SwarmEngagement
-
-
-PARALLEL_FROM = 8
-"""Batch size from which kernels run environments in parallel threads."""
-SIDES = ("commander", "adversary")
+    from swarm_marl.adversaries import AttackStrategy
+    from swarm_marl.core.rng import BatchRandom
+    from swarm_marl.core.sides import Side
+    from swarm_marl.profiling import PhaseTimer
 
 
 def host(tensor: torch.Tensor) -> np.ndarray:
     """numpy view of a CPU tensor (a contiguous copy first where it is not contiguous)."""
     return (tensor if tensor.is_contiguous() else tensor.contiguous()).numpy()
+
+
+class HostTensors(Mapping[str, torch.Tensor]):
+    """Read-only mapping of (B,) numpy arrays seen as CPU tensors that share their
+    memory, each made on its first read (at B = 1 making a tensor costs more than the
+    step's arithmetic, and most steps' counters and reward terms are never read)."""
+
+    def __init__(self, arrays: dict[str, np.ndarray]) -> None:
+        self._arrays = arrays
+        self._tensors: dict[str, torch.Tensor] = {}
+
+    def __getitem__(self, key: str) -> torch.Tensor:
+        tensor = self._tensors.get(key)
+        if tensor is None:
+            tensor = self._tensors[key] = torch.from_numpy(self._arrays[key])
+        return tensor
+
+    def __iter__(self):
+        return iter(self._arrays)
+
+    def __len__(self) -> int:
+        return len(self._arrays)
+
+    def __repr__(self) -> str:
+        return f"HostTensors({dict(self)!r})"
 
 
 class HostViews:
@@ -88,34 +114,32 @@ class Simulator:
         return {**self.__dict__, "_installed": None}  # copies would not share memory
 
     def step(
-        self,
-        engine: SwarmEngagement,
-        commander_controls: torch.Tensor,
-        adversary_controls: torch.Tensor,
+        self, sides: Mapping[str, Side], controls: Mapping[str, torch.Tensor], rng: BatchRandom
     ) -> dict[str, np.ndarray]:
-        """Advance `engine`'s sides (new state tensors) and return the step's (B,) events."""
-        states, alive, out, counts = self.buffers(engine)
-        rng = engine.engagement_rng
+        """Advance the sides (new state tensors) and return the step's (B,) events."""
+        states, alive, out, counts = self.buffers(sides)
         simulate(
             *states,
             *alive,
-            host(commander_controls),
-            host(adversary_controls),
+            host(controls["commander"]),
+            host(controls["adversary"]),
             self.dynamics,
             self.engagement,
             self.views("keys", rng.keys),
             self.views("counters", rng.counters),
             counts,
-            parallel=engine.num_envs >= PARALLEL_FROM,
+            parallel=runs_parallel(len(counts)),
             out=out,
         )
-        return self.finish(engine, out, counts)
+        self.views("counters", rng.counters)[:] += RANDOM_STREAMS
+        self.install(sides, out)
+        return dict(zip(COUNT_COLUMNS, np.ascontiguousarray(counts.T), strict=True))
 
-    def buffers(self, engine: SwarmEngagement, columns: int = len(COUNT_COLUMNS)) -> tuple:
+    def buffers(self, sides: Mapping[str, Side], columns: int = len(COUNT_COLUMNS)) -> tuple:
         """(states, alive masks) of both sides as numpy views, new output arrays for them
         (callers may hold the old tensors, as the torch path makes new ones) and the
         (B, columns) event counts (`COUNT_COLUMNS` first)."""
-        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
+        commander, adversary = sides["commander"], sides["adversary"]
         tensors = (commander.state, adversary.state, commander.alive, adversary.alive)
         installed = self._installed
         if installed is not None and all(map(operator.is_, tensors, installed[0])):
@@ -124,18 +148,12 @@ class Simulator:
             arrays = tuple(map(host, tensors))
         states, alive = arrays[:2], arrays[2:]
         out = tuple(map(np.empty_like, arrays))
-        counts = np.empty((engine.num_envs, columns), dtype=np.int64)
+        counts = np.empty((commander.state.shape[0], columns), dtype=np.int64)
         return states, alive, out, counts
 
-    def finish(self, engine: SwarmEngagement, out: tuple, counts: np.ndarray) -> dict:
-        """Advance the engagement stream, install the new side tensors, name the counts."""
-        self.views("counters", engine.engagement_rng.counters)[:] += RANDOM_STREAMS
-        self.install(engine, out)
-        return dict(zip(COUNT_COLUMNS, np.ascontiguousarray(counts.T), strict=True))
-
-    def install(self, engine: SwarmEngagement, out: tuple) -> None:
+    def install(self, sides: Mapping[str, Side], out: tuple) -> None:
         """Make the kernel's new (states, alive masks) the sides' tensors."""
-        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
+        commander, adversary = sides["commander"], sides["adversary"]
         tensors = tuple(map(torch.from_numpy, out))
         commander.state, adversary.state, commander.alive, adversary.alive = tensors
         self._installed = (tensors, out)
@@ -144,8 +162,8 @@ class Simulator:
 class NumbaObserver(SwarmObserver):
     """`SwarmObserver` whose fits, motion and vectors come from one kernel call.
 
-    The warm-start state is the torch observer's: `_previous[side]` (the last fit,
-    responsibilities included) and `_warm`; `latest[side]` is a `SwarmSummary`. Both
+    The warm-start state is the torch observer's: `previous[side]` (the last fit,
+    responsibilities included) and `warm`; `latest[side]` is a `SwarmSummary`. Both
     are made from the kernel's arrays when first read after a step (most steps only
     need the arrays, for the next warm start), so a step makes no tensors for them.
     """
@@ -161,12 +179,12 @@ class NumbaObserver(SwarmObserver):
         self._latest = value
 
     @property
-    def _previous(self) -> dict[str, GaussianMixtureFit | None]:
+    def previous(self) -> dict[str, GaussianMixtureFit | None]:
         self._wrap_pending()
         return self._previous_fits
 
-    @_previous.setter
-    def _previous(self, value: dict[str, GaussianMixtureFit | None]) -> None:
+    @previous.setter
+    def previous(self, value: dict[str, GaussianMixtureFit | None]) -> None:
         self._wrap_pending()
         self._previous_fits = value
 
@@ -187,7 +205,7 @@ class NumbaObserver(SwarmObserver):
             host(adversary[1]),
             *inputs,
             *outputs,
-            parallel=self.num_envs >= PARALLEL_FROM,
+            parallel=runs_parallel(self.num_envs),
         )
         return self.finish(inputs, outputs)
 
@@ -202,7 +220,7 @@ class NumbaObserver(SwarmObserver):
         previous = self._previous_fits
         have_previous = pending is not None or previous["commander"] is not None
         keep = only is not None and have_previous  # the others keep their fit
-        warm = self.views("warm", self._warm)
+        warm = self.views("warm", self.warm)
         if keep:
             modes = np.full(num_envs, KEEP, dtype=np.int64)
             modes[host(only)] = COLD
@@ -249,7 +267,7 @@ class NumbaObserver(SwarmObserver):
         """Advance cold environments' streams, then `store`."""
         modes, counters = inputs[0], inputs[4]
         counters += np.where(modes == COLD, COLD_DRAWS, 0)
-        self.views("warm", self._warm)[:] = True
+        self.views("warm", self.warm)[:] = True
         return self.store(outputs)
 
     def store(self, outputs: tuple) -> dict[str, torch.Tensor]:
@@ -259,7 +277,7 @@ class NumbaObserver(SwarmObserver):
         return {"commander": torch.from_numpy(obs_c), "adversary": torch.from_numpy(obs_a)}
 
     def _wrap_pending(self) -> None:
-        """The pending kernel outputs as `_previous` fits and `latest` summaries."""
+        """The pending kernel outputs as `previous` fits and `latest` summaries."""
         pending, self._pending = self._pending, None
         if pending is None:
             return
@@ -300,7 +318,7 @@ _DECODE_VIEWS = ("centroids", "labels", "counts", "keys", "counters")  # per sid
 class NumbaGroupController(GroupController):
     """`GroupController` whose decoding runs in one kernel call per side.
 
-    The group memory has the torch controller's form (`_memory[side]`: centroids
+    The group memory has the torch controller's form (`memory[side]`: centroids
     (B, G, D), labels (B, N), group counts (B,)), so `warm_start` and `forget` work as
     they do there.
     """
@@ -321,7 +339,7 @@ class NumbaGroupController(GroupController):
             host(alive),
             *inputs,
             *outputs,
-            parallel=alive.shape[0] >= PARALLEL_FROM,
+            parallel=runs_parallel(alive.shape[0]),
         )
         return self.finish(inputs, outputs)
 
@@ -330,7 +348,7 @@ class NumbaGroupController(GroupController):
         (group memory, stream and settings; new output arrays), in `_decode_env`'s order."""
         num_envs, n = shape
         groups = self.max_groups
-        memory = self._memory.get(side) if side is not None else None
+        memory = self.memory.get(side) if side is not None else None
         if memory is None:
             memory = (
                 torch.zeros(num_envs, groups, self.dim),
@@ -338,7 +356,7 @@ class NumbaGroupController(GroupController):
                 torch.zeros(num_envs, dtype=torch.int64),
             )
             if side is not None:
-                self._memory[side] = memory
+                self.memory[side] = memory
         views = self.views
         keys = self._view_keys.get(side)
         if keys is None:
@@ -394,49 +412,101 @@ class HostDecodedAction(DecodedAction):
         return tensor
 
 
-class FusedStep:
-    """`SwarmEngagement.step` for an external commander against a built-in attacker with
-    a kernel: decoding, steering, simulation and observation in one kernel call
-    (`kernels.step`), with the wrappers' own buffers and bookkeeping above (so the
-    result is theirs: same draws, same objects)."""
+class NumbaBackend:
+    """`engine.backend.Backend` with compiled kernels; bookkeeping on numpy views."""
 
-    def __init__(self, engine: SwarmEngagement, kind: int, settings: np.ndarray) -> None:
-        self.kind, self.settings = kind, settings
-        self.asset = engine.asset.double().numpy()
-        self.limits = steering_params(engine.config.dynamics)
+    name = "numba"
+    dense_pairs = False  # the kernels' contact search walks sorted units, no pair tensor
 
-    @staticmethod
-    def for_engine(engine: SwarmEngagement) -> FusedStep | None:
-        """The fused step of `engine`, or None where its sides are driven otherwise."""
-        from swarm_marl.drivers import ScriptedDriver
+    def __init__(
+        self,
+        config: ScenarioConfig,
+        num_envs: int,
+        device: torch.device,
+        stats_rng: BatchRandom,
+        timer: PhaseTimer,
+    ) -> None:
+        self.config, self.num_envs = config, num_envs
+        self.simulator = Simulator(config)
+        self.observer = NumbaObserver(config, num_envs, device, stats_rng)
+        self.group_controller = NumbaGroupController(config, device)
+        self.views = HostViews()
+        # as the engine's float32 asset tensor, widened (the kernel steers in float64)
+        self.asset = np.asarray(config.asset.position, dtype=np.float32).astype(np.float64)
+        self.limits = steering_params(config.dynamics)
+        self._kernel: tuple[int, np.ndarray] | None = None  # the fused attacker's (kind, settings)
 
-        driver = engine.drivers["adversary"]
-        if engine.drivers["commander"] is not None or not isinstance(driver, ScriptedDriver):
-            return None
-        kernel = strategy_kernel(driver.strategy)
-        return None if kernel is None else FusedStep(engine, *kernel)
+    def simulate(
+        self, sides: Mapping[str, Side], controls: Mapping[str, torch.Tensor], rng: BatchRandom
+    ) -> dict[str, np.ndarray]:
+        return self.simulator.step(sides, controls, rng)
 
-    def step(
-        self, engine: SwarmEngagement, action: torch.Tensor
+    def array(self, name: str, tensor: torch.Tensor) -> np.ndarray:
+        return self.views(name, tensor)
+
+    def tensor(self, value: np.ndarray) -> torch.Tensor:
+        return torch.from_numpy(value)
+
+    def tensors(self, values: dict[str, np.ndarray]) -> HostTensors:
+        return HostTensors(values)
+
+    def elapsed(self, step_count: torch.Tensor, decision_dt: float) -> torch.Tensor:
+        steps = self.views("step_count", step_count)  # numpy: a tenth of torch's per-op cost
+        return torch.from_numpy(steps.astype(np.float32) * np.float32(decision_dt))
+
+    def time_left(self, step_count: torch.Tensor, max_cycles: int) -> np.ndarray:
+        steps = self.views("step_count", step_count).astype(np.float32)  # torch's float32 ops
+        one = np.float32(1.0)
+        return one - np.clip(steps / np.float32(max_cycles), np.float32(0.0), one)
+
+    def check_action(self, side: str, action: Any, num_envs: int, size: int) -> torch.Tensor:
+        """`control.check_action`; float32 CPU tensors of the right shape take a numpy
+        shortcut (same checks, same clipped values), anything else goes through it."""
+        if (
+            isinstance(action, torch.Tensor)
+            and action.dtype == torch.float32
+            and action.device.type == "cpu"
+            and not action.requires_grad
+            and tuple(action.shape) == (num_envs, size)
+        ):
+            values = action.numpy()
+            if np.isfinite(values).all():  # clip: maximum then minimum (np.clip is slower)
+                clipped = np.maximum(values, np.float32(-1.0))
+                return torch.from_numpy(np.minimum(clipped, np.float32(1.0), out=clipped))
+        return check_action(side, action, num_envs, size)
+
+    def fuses(self, strategy: AttackStrategy | None) -> bool:
+        """Whether `strategy` (the adversary's, or None) has a kernel the fused step runs."""
+        self._kernel = None if strategy is None else strategy_kernel(strategy)
+        return self._kernel is not None
+
+    def step_fused(
+        self,
+        action: torch.Tensor,
+        sides: Mapping[str, Side],
+        rng: BatchRandom,
+        step_count: torch.Tensor,
+        totals: Mapping[str, torch.Tensor],
     ) -> tuple[DecodedAction, dict[str, np.ndarray], dict[str, torch.Tensor]]:
-        """Commander's checked (B, 1+4G) action → (its decoded action, the step's
-        `STEP_COUNTERS`, both sides' observations). The sides' tensors, step counts,
-        episode totals and random streams move on as `SwarmEngagement.step` moves them."""
-        controller, observer = engine.group_controller, engine.observer
-        simulator, views = engine._simulator, engine._views
-        states, alive, out, counters = simulator.buffers(engine, len(STEP_COUNTERS))
-        decode_rng = engine.sides["commander"].rng
+        """Decoding, steering, simulation and observation in one kernel call
+        (`kernels.step`), over the parts' own buffers and bookkeeping (so the result is
+        theirs: same draws, same objects); see `Backend.step_fused`."""
+        if self._kernel is None:
+            raise RuntimeError("step_fused: no fused attacker (ask `fuses` first)")
+        kind, settings = self._kernel
+        controller, observer, simulator = self.group_controller, self.observer, self.simulator
+        states, alive, out, counters = simulator.buffers(sides, len(STEP_COUNTERS))
+        decode_rng = sides["commander"].rng
         decode_in, decode_out = controller.buffers(alive[0].shape, decode_rng, "commander")
-        num_envs = engine.num_envs
+        num_envs = len(counters)
         time_left = np.empty(num_envs, np.float32)  # the kernel fills it before observing
         new = ((out[0], out[2]), (out[1], out[3]))  # the observed sides: states after the step
         observe_in, observe_out = observer.buffers(*new, time_left)
         a_controls = np.empty((*alive[1].shape, 2), np.float32)
-        totals = engine.episode_totals
-        rng = engine.engagement_rng
+        views = self.views
         fused_step(
             (host(action), states[0], alive[0], *decode_in, *decode_out),
-            (self.kind, states[1], alive[1], self.asset, self.settings, self.limits, a_controls),
+            (kind, states[1], alive[1], self.asset, settings, self.limits, a_controls),
             (
                 simulator.dynamics,
                 simulator.engagement,
@@ -446,14 +516,17 @@ class FusedStep:
                 *out,
             ),
             (
-                views("step_count", engine.step_count),
-                float(engine.config.max_cycles),
-                observer.views("warm", observer._warm),
+                views("step_count", step_count),
+                float(self.config.max_cycles),
+                observer.views("warm", observer.warm),
                 *[views(key, totals[key]) for key in COUNTER_KEYS],
             ),
             (*observe_in, *observe_out[0], *observe_out[1], *observe_out[2:]),
-            parallel_chunks(num_envs) if num_envs >= PARALLEL_FROM else 1,
+            parallel_chunks(num_envs) if runs_parallel(num_envs) else 1,
         )
-        simulator.install(engine, out)
+        simulator.install(sides, out)
         named = dict(zip(STEP_COUNTERS, np.ascontiguousarray(counters.T), strict=True))
         return controller.wrap(decode_out), named, observer.store(observe_out)
+
+
+__all__ = ["NumbaBackend"]

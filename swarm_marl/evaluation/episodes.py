@@ -1,6 +1,6 @@
 """Play whole episodes with a commander and summarise them (used by play, eval, training).
 
-A commander is any callable `engine -> (B, 21) action` (see `swarm_marl.baselines`,
+A commander is any callable `engine -> (B, 21) action` (see `swarm_marl.sides.baselines`,
 `swarm_marl.train.policy.PolicyCommander`); per-unit reference controllers are
 accepted too with `per_unit=True`.
 """
@@ -70,7 +70,7 @@ def play_episodes(
     renderer = None
     engine.observe()
     if frames is not None:
-        from swarm_marl.envs.render import FrameRenderer
+        from swarm_marl.views.render import FrameRenderer  # matplotlib: only when recording
 
         renderer = FrameRenderer()
         frames.append(renderer.rgb_array(engine))

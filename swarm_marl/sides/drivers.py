@@ -1,0 +1,161 @@
+"""Side drivers: what acts for a side the caller does not drive (specs: `sides.policies`).
+
+A driver turns the engine's current state into that side's per-unit controls each
+decision step: a scripted strategy directly, a frozen policy through the same group
+decoding a learner's action goes through, a pool by drawing one member per environment
+at reset. Every driver consumes the same random draws per environment whatever the
+other environments do, so an episode does not depend on its neighbours in the batch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Protocol
+
+import torch
+
+from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
+from swarm_marl.config import ScenarioConfig
+from swarm_marl.core.rng import BatchRandom
+from swarm_marl.core.sides import Side
+from swarm_marl.sides.policies import (
+    FrozenPolicy,
+    PolicyCache,
+    SideSpec,
+    read_pool,
+    sampling_probabilities,
+)
+
+if TYPE_CHECKING:
+    from swarm_marl.engine.control import DecodedAction
+
+Step = tuple[torch.Tensor, "DecodedAction | None"]  # (B, N, 2) controls, decoded group action
+
+
+class DriverView(Protocol):
+    """What a driver sees of the engine (`SwarmEngagement` is one)."""
+
+    config: ScenarioConfig
+    num_envs: int
+    device: torch.device
+    action_size: int
+    sides: Mapping[str, Side]
+    last_observations: Mapping[str, torch.Tensor]
+
+    def observe(self) -> dict[str, torch.Tensor]: ...
+    def adversary_view(self) -> EngagementView: ...
+    def decode(self, side: str, action: torch.Tensor) -> DecodedAction: ...
+
+
+class Driver:
+    """Acts for one side; `spec` says what it is."""
+
+    def __init__(self, side: str, spec: SideSpec) -> None:
+        self.side, self.spec = side, spec
+
+    def reset(self, engine: DriverView, env_ids: torch.Tensor) -> None:
+        """Called after environments `env_ids` are respawned."""
+
+    def step(self, engine: DriverView) -> Step:
+        raise NotImplementedError
+
+
+class ScriptedDriver(Driver):
+    """A registered attack strategy (adversary side)."""
+
+    def __init__(self, spec: SideSpec, strategy: AttackStrategy) -> None:
+        super().__init__("adversary", spec)
+        self.strategy = strategy
+
+    def reset(self, engine: DriverView, env_ids: torch.Tensor) -> None:
+        self.strategy.reset(env_ids, engine.adversary_view(), engine.sides[self.side].rng)
+
+    def step(self, engine: DriverView) -> Step:
+        return self.strategy.controls(engine.adversary_view(), engine.sides[self.side].rng), None
+
+
+def _observation(engine: DriverView, side: str) -> torch.Tensor:
+    observation = engine.last_observations.get(side)
+    return observation if observation is not None else engine.observe()[side]
+
+
+class PolicyDriver(Driver):
+    """A frozen policy: deterministic action on the side's observation, then decoding."""
+
+    def __init__(self, side: str, spec: SideSpec, policy: FrozenPolicy) -> None:
+        super().__init__(side, spec)
+        self.policy = policy
+
+    def step(self, engine: DriverView) -> Step:
+        action = self.policy.act(_observation(engine, self.side))
+        decoded = engine.decode(self.side, action)
+        return decoded.controls, decoded
+
+
+class PoolDriver(Driver):
+    """One pool member per environment, drawn at reset from the environment's own stream."""
+
+    def __init__(self, side: str, spec: SideSpec, engine: DriverView, salt: int) -> None:
+        super().__init__(side, spec)
+        self.members = read_pool(spec.target)
+        self.cumulative = sampling_probabilities(self.members).cumsum(0).to(torch.float32)
+        self.rng = BatchRandom(engine.num_envs, engine.device, salt=salt)
+        self.cache = PolicyCache(engine.device)
+        self.strategies: dict[int, AttackStrategy] = {}
+        for index, member in enumerate(self.members):
+            if member.spec.kind == "scripted":
+                if side != "adversary":
+                    raise ValueError(f"pool {spec.target}: scripted members play the adversary")
+                self.strategies[index] = make_strategy(
+                    member.spec.target, {}, engine.config, engine.num_envs
+                )
+            else:  # load once now: a broken file fails at construction, not mid-episode
+                self.cache.get(member.spec.target).check_fits(engine.config, side)
+        self.member_of = torch.zeros(engine.num_envs, dtype=torch.int64, device=engine.device)
+
+    def seed(self, seed, env_ids: torch.Tensor) -> None:
+        self.rng.seed(seed, env_ids)
+
+    def reset(self, engine: DriverView, env_ids: torch.Tensor) -> None:
+        draw = self.rng.uniform((1,), env_ids)[:, 0]
+        picked = torch.searchsorted(self.cumulative.to(draw.device), draw)
+        self.member_of[env_ids] = picked.clamp(max=len(self.members) - 1)
+        for strategy in self.strategies.values():
+            strategy.reset(env_ids, engine.adversary_view(), engine.sides["adversary"].rng)
+
+    def step(self, engine: DriverView) -> Step:
+        observation = _observation(engine, self.side)
+        action = torch.zeros(engine.num_envs, engine.action_size, device=engine.device)
+        in_use: set[str] = set()
+        for index in self.member_of.unique().tolist():
+            member = self.members[index]
+            if member.spec.kind == "policy":
+                rows = self.member_of == index
+                action[rows] = self.cache.get(member.spec.target).act(observation[rows])
+                in_use.add(member.spec.target)
+        self.cache.keep_only(in_use)
+        decoded = engine.decode(self.side, action)
+        controls = decoded.controls
+        for index, strategy in self.strategies.items():  # all of them, every step: same draws
+            scripted = strategy.controls(engine.adversary_view(), engine.sides["adversary"].rng)
+            controls = torch.where((self.member_of == index)[:, None, None], scripted, controls)
+        return controls, decoded
+
+
+def make_driver(
+    side: str, spec: SideSpec, engine: DriverView, strategy_params=None, salt: int = 0
+) -> Driver | None:
+    """The driver of `spec` for `side`, or None for `external`."""
+    if spec.kind == "external":
+        return None
+    if spec.kind == "scripted":
+        strategy = make_strategy(spec.target, strategy_params or {}, engine.config, engine.num_envs)
+        return ScriptedDriver(spec, strategy)
+    if spec.kind == "policy":
+        policy = FrozenPolicy.load(spec.target, engine.device)
+        policy.check_fits(engine.config, side)
+        return PolicyDriver(side, spec, policy)
+    return PoolDriver(side, spec, engine, salt)
+
+
+__all__ = ["Driver", "DriverView", "PolicyDriver", "PoolDriver", "ScriptedDriver", "make_driver"]
