@@ -38,7 +38,7 @@ from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS, StepOutcome
 from swarm_marl.engine.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.profiling import PhaseTimer
 from swarm_marl.sides.drivers import Driver, PoolDriver, ScriptedDriver, make_driver
-from swarm_marl.sides.policies import SideSpec, parse_side_spec
+from swarm_marl.sides.specs import SideSpec, parse_side_spec
 from swarm_marl.stats import GaussianMixtureFit
 
 # Salts keep the random streams of different consumers apart under one seed.

@@ -18,13 +18,8 @@ from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
 from swarm_marl.config import ScenarioConfig
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.core.sides import Side
-from swarm_marl.sides.policies import (
-    FrozenPolicy,
-    PolicyCache,
-    SideSpec,
-    read_pool,
-    sampling_probabilities,
-)
+from swarm_marl.sides.policies import FrozenPolicy, PolicyCache, read_pool, sampling_probabilities
+from swarm_marl.sides.specs import SideSpec
 
 if TYPE_CHECKING:
     from swarm_marl.engine.control import DecodedAction

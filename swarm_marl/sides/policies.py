@@ -1,17 +1,10 @@
-"""Who drives a side: one spec syntax for the engine, every view and the CLI.
-
-* `external`: the caller passes that side's high-level action every step;
-* `scripted:<name>`: a registered attack strategy (adversary side only);
-* `policy:<path>`: a frozen policy (a `policy.pt`, a run folder, or a training
-  checkpoint; always loaded weights-only);
-* `pool:<folder>`: a pool of frozen policies (and scripted anchors), one member drawn
-  per environment at each reset. The folder holds the members' `*.pt` files; an
-  optional `mixture.json` (`{"members": {"<file or scripted:name>": weight, ...}}`)
-  gives the sampling weights, otherwise every `*.pt` weighs the same.
+"""Frozen policies and pools: the `policy:` and `pool:` drivers' files (specs: `specs`).
 
 A frozen policy has no gradients, never changes, and acts deterministically. A pool
 keeps one module per member in use (members no environment plays are not loaded), so
-pools of many snapshots stay small in memory.
+pools of many snapshots stay small in memory. A pool folder holds the members' `*.pt`
+files; an optional `mixture.json` (`{"members": {"<file or scripted:name>": weight}}`)
+gives the sampling weights, otherwise every `*.pt` weighs the same.
 """
 
 from __future__ import annotations
@@ -20,7 +13,6 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import torch
 
@@ -28,42 +20,11 @@ from swarm_marl.config import ConfigError, ScenarioConfig
 from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.sides.networks import ActorNetwork, ObservationEncoder
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
+from swarm_marl.sides.specs import KINDS, SideSpec, parse_side_spec
 
-Kind = Literal["external", "scripted", "policy", "pool"]
-KINDS: tuple[str, ...] = ("external", "scripted", "policy", "pool")
-MIXTURE_FILE = "mixture.json"
-
-
-@dataclass(frozen=True)
-class SideSpec:
-    """A parsed driver spec: its kind and target (strategy name or path)."""
-
-    kind: Kind
-    target: str = ""
-
-    def __str__(self) -> str:
-        return self.kind if self.kind == "external" else f"{self.kind}:{self.target}"
-
-
-def parse_side_spec(spec: str | SideSpec, side: str) -> SideSpec:
-    """Parse `external`, `scripted:<name>`, `policy:<path>` or `pool:<folder>` for `side`."""
-    if isinstance(spec, SideSpec):
-        parsed = spec
-    elif not isinstance(spec, str):
-        raise ConfigError(f"{side}: expected a spec string, got {type(spec).__name__}")
-    elif spec == "external":
-        parsed = SideSpec("external")
-    else:
-        kind, sep, target = spec.partition(":")
-        if not sep or kind not in KINDS[1:] or not target:
-            raise ConfigError(
-                f"{side}: {spec!r} is not a driver spec; expected 'external', "
-                "'scripted:<strategy>', 'policy:<file or run folder>' or 'pool:<folder>'"
-            )
-        parsed = SideSpec(kind, target)  # type: ignore[arg-type]
-    if parsed.kind == "scripted" and side != "adversary":
-        raise ConfigError(f"{side}: scripted strategies drive the adversary side only")
-    return parsed
+POOL_WEIGHTS_FILE = "mixture.json"
+"""A pool folder's optional member weights (the file keeps its 0.1 name)."""
+MIXTURE_FILE = POOL_WEIGHTS_FILE  # older name of the constant
 
 
 class FrozenPolicy:
@@ -125,7 +86,7 @@ def read_pool(folder: str | Path) -> list[PoolMember]:
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"pool: {folder} is not a folder")
-    mixture_path = folder / MIXTURE_FILE
+    mixture_path = folder / POOL_WEIGHTS_FILE
     if mixture_path.is_file():
         try:
             weights = json.loads(mixture_path.read_text())["members"]

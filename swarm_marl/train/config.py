@@ -29,8 +29,8 @@ from swarm_marl.config.schema import (
     safe_name,
 )
 from swarm_marl.paths import available_names, resolve_config_path
-from swarm_marl.sides.policies import parse_side_spec
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
+from swarm_marl.sides.specs import parse_side_spec
 
 
 class NetworkConfig(Section):

@@ -123,7 +123,7 @@ class ViewRenderer:
             gymnasium.logger.warn("render() called without render_mode; pass render_mode=...")
             return None
         if self._frames is None:
-            from swarm_marl.views.render import FrameRenderer
+            from swarm_marl.views.render import FrameRenderer  # matplotlib loads only to render
 
             self._frames = FrameRenderer()
         if self.render_mode == "rgb_array":

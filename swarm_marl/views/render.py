@@ -148,7 +148,7 @@ def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 4.0
 
     def write(temporary: Path) -> None:
         if suffix == ".gif":
-            from PIL import Image
+            from PIL import Image  # Pillow (a matplotlib dependency) only for GIFs
 
             images = [Image.fromarray(frame) for frame in frames]
             images[0].save(

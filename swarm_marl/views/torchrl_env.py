@@ -268,7 +268,7 @@ class SwarmTorchRLEnv(EnvBase):
         if not 0 <= int(env_index) < self.batch_size[0]:
             raise ValueError(f"env_index must lie in 0..{self.batch_size[0] - 1}, got {env_index}")
         if self._frames is None:
-            from swarm_marl.views.render import FrameRenderer
+            from swarm_marl.views.render import FrameRenderer  # matplotlib loads only to render
 
             self._frames = FrameRenderer()
         if mode == "human":
