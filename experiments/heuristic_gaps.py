@@ -104,8 +104,8 @@ def result_rows(report: dict) -> list[dict]:
                     "commander": commander,
                     "statistic": statistic,
                     "gap": value,
-                    "ci95_low": low,
-                    "ci95_high": high,
+                    "gap_ci95_low": low,
+                    "gap_ci95_high": high,
                     "heuristic_return": row["heuristic"],
                     **shared,
                 }

@@ -159,8 +159,8 @@ def result_rows(report: dict) -> list[dict]:
             "opponent": opponent,
             "statistic": statistic,
             "value": value,
-            "ci95_low": ci95[0],
-            "ci95_high": ci95[1],
+            "value_ci95_low": ci95[0],
+            "value_ci95_high": ci95[1],
             **shared,
         }
 

@@ -392,6 +392,7 @@ def main() -> None:
     if args.json:
         meta = {"part": args.part, "cpu_count": os.cpu_count(), "torch": torch.__version__}
         meta["hardware"] = hardware()
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2) + "\n")
     write_results(args.results or default_results("scale", args.part), rows)
 

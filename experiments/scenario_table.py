@@ -142,6 +142,7 @@ def main() -> None:
             print(f"| `{row['scenario']}` | {row['commander']} | " + " | ".join(cells) + " |")
     if args.json:
         payload = {"seed": args.seed, "episodes": args.episodes, "run": args.run, "rows": rows}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(payload, indent=2) + "\n")
     table = [{**row, "row_command": row["command"], "seed": args.seed} for row in rows]
     for row in table:

@@ -2,10 +2,10 @@
 # (agent.prior.label_online): the heuristic labels every state the commander's collector
 # visits, against scripted and learned attackers alike, and the TD3+BC cloning term covers
 # all rows of an update batch instead of the heuristic's own transitions only. Everything
-# else is the README run's config:
-#   swarm-marl selfplay docs/experiments/selfplay_dagger.yaml --run-dir runs/sp/dagger
+# else is curricula/selfplay.yaml:
+#   swarm-marl selfplay experiments/selfplay_dagger.yaml --run-dir runs/sp/dagger
 kind: selfplay
-description: PSRO on paper_s1 - the README run with DAgger-style cloning of the heuristic on every state.
+description: PSRO on paper_s1 - curricula/selfplay.yaml with DAgger-style cloning of the heuristic on every state.
 curriculum: s1_only
 agent: td3_small
 training_overrides:

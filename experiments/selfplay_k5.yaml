@@ -1,9 +1,9 @@
 # curricula/selfplay.yaml with five mixture components per swarm in the observation
 # (observation.n_components=5 instead of 3), so that with five or fewer attackers left
-# each can have a component of its own; everything else is the README run's config:
-#   swarm-marl selfplay docs/experiments/selfplay_k5.yaml --run-dir runs/sp/k5
+# each can have a component of its own; everything else is curricula/selfplay.yaml:
+#   swarm-marl selfplay experiments/selfplay_k5.yaml --run-dir runs/sp/k5
 kind: selfplay
-description: PSRO on paper_s1 with 5-component observations - the README run otherwise.
+description: PSRO on paper_s1 with 5-component observations - curricula/selfplay.yaml otherwise.
 curriculum: s1_only
 agent: td3_small
 training_overrides:

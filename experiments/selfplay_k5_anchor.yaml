@@ -2,7 +2,7 @@
 # best response's opponents instead of 0.5) and a stronger cloning term towards
 # generation 0 (TD3+BC alpha 0.2 instead of 0.5), to keep what generation 0 does against
 # the scripted attacks. Generation 0 is runs/k5/seed0 (see selfplay_k5_warm.yaml):
-#   swarm-marl selfplay docs/experiments/selfplay_k5_anchor.yaml --run-dir runs/sp/k5anchor
+#   swarm-marl selfplay experiments/selfplay_k5_anchor.yaml --run-dir runs/sp/k5anchor
 kind: selfplay
 description: PSRO on paper_s1 (5 components) from a scripted-only commander, more anchor weight, stronger cloning.
 curriculum: s1_only

@@ -3,7 +3,7 @@
 #   cp -r runs/k5/seed0 runs/k5long/seed0
 #   swarm-marl train --resume runs/k5long/seed0 --set total_frames=160000),
 # which is also the cloning target of the commander best responses:
-#   swarm-marl selfplay docs/experiments/selfplay_k5_long.yaml --run-dir runs/sp/k5long
+#   swarm-marl selfplay experiments/selfplay_k5_long.yaml --run-dir runs/sp/k5long
 kind: selfplay
 description: PSRO on paper_s1 (5 components) from a 160k-frame scripted-only commander, more anchor weight, stronger cloning.
 curriculum: s1_only

@@ -1,6 +1,6 @@
 # Self-play from a scripted-only commander that already matches the heuristic: generation 0
 # is the 5-component commander trained 64k frames against the six scripted attacks
-# (runs/k5/seed0 in the README's "Five mixture components" bullet), loaded. Commander best
+# (runs/k5/seed0, docs/results/heuristic_gaps.md), loaded. Commander best
 # responses start from its data (a clone of it, its transitions in replay and a cloning
 # term towards it at alpha 0.5) and continue the previous commander best response
 # (br_init: latest); everything else is selfplay_k5.yaml:
@@ -8,7 +8,7 @@
 #       --set total_frames=64000 --set seed=0 \
 #       --set "curriculum.stages.0.overrides={paper_s1: [reward.exited=1.0, observation.n_components=5]}" \
 #       --run-dir runs/k5/seed0
-#   swarm-marl selfplay docs/experiments/selfplay_k5_warm.yaml --run-dir runs/sp/k5warm
+#   swarm-marl selfplay experiments/selfplay_k5_warm.yaml --run-dir runs/sp/k5warm
 kind: selfplay
 description: PSRO on paper_s1 (5 components) from a scripted-only commander, continued best responses.
 curriculum: s1_only

@@ -1,12 +1,12 @@
-# Self-play from the paper curriculum's n-step commander (README "Self-play results:
-# robustness after self-play"). Generation 0 is that commander, loaded; commander best
+# Self-play from the paper curriculum's n-step commander (docs/results/robustness.md).
+# Generation 0 is that commander, loaded; commander best
 # responses start from its data (a clone of it, its transitions in replay and a cloning
 # term towards it at alpha 0.2), use layer-normalised critics and 2-step returns, and
 # continue the previous commander best response (br_init: latest), so g004 has trained
 # 48,000 frames against the pools on top of the clone. Make the commander first:
 #   swarm-marl train paper --agent td3_small_ln_n2 --set seed=0 --run-dir runs/nstep2/seed0
-#   swarm-marl selfplay docs/experiments/selfplay_strong.yaml --run-dir runs/sp/strong2
-# (about 20 minutes on this 2-core machine, sharing it with other jobs).
+#   swarm-marl selfplay experiments/selfplay_strong.yaml --run-dir runs/sp/strong2
+# (19.5 minutes on a 2-core CPU shared with other jobs).
 kind: selfplay
 description: PSRO on paper_s1 from the n-step paper commander, continued best responses.
 curriculum: s1_only

@@ -53,7 +53,7 @@ def test_report_rows_carry_every_figure():
     report["differences"] = {}
     rows = robustness.result_rows(report)
     by_key = {(r["commander"], r["opponent"], r["statistic"]): r for r in rows}
-    assert by_key["a", "fresh attackers, mean over seeds", "return"]["ci95_low"] == 28.0
+    assert by_key["a", "fresh attackers, mean over seeds", "return"]["value_ci95_low"] == 28.0
     assert by_key["a", "strongest fresh attacker (seed 1)", "return"]["value"] == 25.0
     assert by_key["a", "scripted:direct", "return minus heuristic"]["value"] == -1.0
     assert by_key["heuristic", "scripted:direct", "return"]["value"] == 46.0

@@ -1,6 +1,6 @@
-# Issue 15 headroom check: the README's `quick` curriculum (easy stage, then one
+# Headroom check: the `quick` curriculum (easy stage, then one
 # scenario, 64,000 frames) with `flank` in place of paper_s1. Train with
-#   swarm-marl train docs/experiments/curricula/quick_flank.yaml --agent td3_small
+#   swarm-marl train experiments/curricula/quick_flank.yaml --agent td3_small
 # (NUMBA_NUM_THREADS=1 on a 2-core machine, see docs/scenarios.md).
 description: Quick curriculum, easy stage then flank (docs/scenarios.md).
 total_frames: 64000

@@ -1,6 +1,6 @@
-# Issue 15: training on shoot_back: the README's `quick` curriculum (easy stage, then one
+# Training on shoot_back: the `quick` curriculum (easy stage, then one
 # scenario, 64,000 frames) with `shoot_back` in place of paper_s1. Train with
-#   swarm-marl train docs/experiments/curricula/quick_shoot_back.yaml --agent td3_prior --set total_frames=128000 --seeds 3
+#   swarm-marl train experiments/curricula/quick_shoot_back.yaml --agent td3_prior --set total_frames=128000 --seeds 3
 # (NUMBA_NUM_THREADS=1 on a 2-core machine, see docs/scenarios.md).
 description: Quick curriculum, easy stage then shoot_back (docs/scenarios.md).
 total_frames: 64000
