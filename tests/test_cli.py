@@ -34,7 +34,8 @@ def test_unknown_scenario_exit_code_2(capsys):
 def test_bench_runs_small(capsys, monkeypatch):
     import swarm_marl.bench.compile_time as compile_time
 
-    monkeypatch.setattr(compile_time, "_FIRST_STEP", "print(0.25)")  # a real cold compile takes ~1 min
+    # a real cold compile takes ~1 min
+    monkeypatch.setattr(compile_time, "_FIRST_STEP", "print(0.25)")
     argv = ["bench", "--sizes", "1", "2", "--steps", "3", "--worst-case", "--env-sizes", "2"]
     assert main([*argv, "--stats-sizes", "1"]) == 0
     out = " ".join(capsys.readouterr().out.split())
