@@ -42,7 +42,7 @@ from swarm_marl.evaluation.intervals import (
     mean_ci,
     stratified_bootstrap_ci,
 )
-from swarm_marl.sides.baselines import HeuristicCommander
+from swarm_marl.sides import HeuristicCommander
 from swarm_marl.train import load_policy
 
 BASE_SETS = ["reward.exited=1.0"]

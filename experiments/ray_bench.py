@@ -46,14 +46,15 @@ from tensordict.nn import TensorDictSequential
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from result_files import default_results, hardware, write_results
 
-from swarm_marl import distributed
+from swarm_marl import cluster
 from swarm_marl.adversaries import available_strategies
+from swarm_marl.cluster import RayConfig
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.config import JobsRayConfig
-from swarm_marl.sides.policy_files import save_policy
+from swarm_marl.selfplay.ray_jobs import RayJobMap, stage_job
+from swarm_marl.sides import save_policy
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.checkpoint import load_replay
-from swarm_marl.train.config import RayConfig
 
 
 def nbytes(tensordict) -> int:
@@ -62,7 +63,7 @@ def nbytes(tensordict) -> int:
 
 def one_thread_worker_env(*args, **kwargs):
     """A process collector worker's env on one thread, as a Ray collector actor runs."""
-    distributed.use_threads(1)
+    cluster.use_threads(1)
     return builders.make_env(*args, **kwargs)
 
 
@@ -73,11 +74,11 @@ def collector_fps(
     `threads`: torch threads of this process for the row (None: as it is)."""
     before = torch.get_num_threads()
     if threads is not None:
-        distributed.use_threads(threads)
+        cluster.use_threads(threads)
     try:
         return _collector_fps(backend, workers, envs, steps, batches)
     finally:
-        distributed.use_threads(before)
+        cluster.use_threads(before)
 
 
 def _collector_fps(backend: str, workers: int, envs: int, steps: int, batches: int) -> dict:
@@ -172,11 +173,11 @@ def time_payoffs(policy: Path, root: Path, count: int, episodes: int, overrides=
         planned = payoff_jobs(policy, root / label, count, episodes, overrides)
         tick = time.perf_counter()
         if label.startswith("local"):
-            distributed.use_threads(1 if label == "local_1_thread" else threads)
+            cluster.use_threads(1 if label == "local_1_thread" else threads)
             results = [(job, jobs.run_job(job)) for job in planned]
-            distributed.use_threads(threads)
+            cluster.use_threads(threads)
         else:
-            job_map = distributed.RayJobMap(JobsRayConfig())
+            job_map = RayJobMap(JobsRayConfig())
             results = list(job_map(planned))
             out["sent_bytes_per_job"] = sum(job_map.transfers.sent.values()) / count
             out["received_bytes_per_job"] = sum(job_map.transfers.received.values()) / count
@@ -300,8 +301,8 @@ def main() -> None:
     print(f"{os.cpu_count()} CPUs, torch {torch.__version__}, {torch.get_num_threads()} threads")
 
     tick = time.perf_counter()
-    ray = distributed.require_ray("bench")
-    ray.init(  # one local instance for every Ray row, as distributed.connect starts it
+    ray = cluster.require_ray("bench")
+    ray.init(  # one local instance for every Ray row, as cluster.connect starts it
         num_cpus=os.cpu_count(),
         include_dashboard=False,
         log_to_driver=False,
@@ -384,9 +385,9 @@ def main() -> None:
         )
 
         br = best_response_job(policy, root / "brrun", args.br_frames)
-        staged = distributed.stage_job(br)
+        staged = stage_job(br)
         tick = time.perf_counter()
-        br_map = distributed.RayJobMap(JobsRayConfig())
+        br_map = RayJobMap(JobsRayConfig())
         ((_, output),) = list(br_map([br]))
         br_s = time.perf_counter() - tick
         files = {p.name: p.stat().st_size for p in sorted(Path(output).rglob("*")) if p.is_file()}

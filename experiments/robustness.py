@@ -49,7 +49,7 @@ from swarm_marl.evaluation.intervals import (
     mean_ci,
     stratified_bootstrap_ci,
 )
-from swarm_marl.sides.baselines import HeuristicCommander
+from swarm_marl.sides import HeuristicCommander
 from swarm_marl.train import load_policy, load_run_config, train
 
 DRAWS = 10_000  # bootstrap resamples of every interval

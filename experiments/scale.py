@@ -118,7 +118,7 @@ def _cost_case(scenario: str, num_envs: int, backend: str | None) -> dict:
     from swarm_marl.config import ConfigError
     from swarm_marl.core.memory import estimate_step_bytes
     from swarm_marl.engine import SwarmEngagement
-    from swarm_marl.sides.baselines import RandomCommander
+    from swarm_marl.sides import RandomCommander
 
     overrides = [f"backend={backend}"]
     start_rss = peak_rss_mib()
@@ -212,7 +212,7 @@ def _contacts_case(scenario: str) -> dict:
     """One environment to the end, the torch contact search's stages timed apart."""
     import swarm_marl.core.engagement as engagement
     from swarm_marl.engine import SwarmEngagement
-    from swarm_marl.sides.baselines import RandomCommander
+    from swarm_marl.sides import RandomCommander
 
     record = {"dense_s": 0.0, "search_s": 0.0, "pairs": 0, "contacts": 0}
     record["engaged_steps"] = 0
@@ -277,12 +277,12 @@ def contact_search(families, scales, threads) -> list[dict]:
 def _transfer_case(scenario: str, commander: str, episodes: int) -> dict:
     from swarm_marl.engine import SwarmEngagement
     from swarm_marl.evaluation import play_episodes
-    from swarm_marl.sides.baselines import COMMANDERS
+    from swarm_marl.sides import COMMANDERS
 
     if commander in COMMANDERS:
         agent = COMMANDERS[commander](seed=SEED)
     else:
-        from swarm_marl.train.policy import load_policy
+        from swarm_marl.train import load_policy
 
         agent = load_policy(commander)[0]
     engine = SwarmEngagement(scenario, num_envs=episodes, seed=SEED)

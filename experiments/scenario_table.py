@@ -34,7 +34,7 @@ from result_files import default_results, write_results
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.evaluation.intervals import mean_ci
-from swarm_marl.sides.baselines import COMMANDERS
+from swarm_marl.sides import COMMANDERS
 
 SUITE = (
     "paper_s1",
@@ -105,7 +105,7 @@ def main() -> None:
         name: (lambda make=make: make(seed=args.seed)) for name, make in COMMANDERS.items()
     }
     if args.run:
-        from swarm_marl.train.policy import load_policy
+        from swarm_marl.train import load_policy
 
         commanders[args.run_label] = lambda: load_policy(args.run)[0]
 
