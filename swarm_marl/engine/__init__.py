@@ -6,7 +6,7 @@ the `backend.Backend` protocol; observation, group control and rewards are its p
 
 from swarm_marl.engine.backend import Backend, choose_backend
 from swarm_marl.engine.engagement import SwarmEngagement
-from swarm_marl.engine.numba_backend import HostTensors
+from swarm_marl.engine.host_arrays import HostTensors
 from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS, StepOutcome
 
 __all__ = [

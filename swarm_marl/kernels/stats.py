@@ -16,6 +16,10 @@ from torch's float32 by rounding only.
 Randomness: k-means++ draws `uniform_at(key, counter, j)` for pick j, which is what
 `BatchRandom.uniform((k_max,))` gives. The kernels are pure: the caller advances the
 counter of every cold-started environment by 1 afterwards.
+
+One module for both algorithms, over 500 lines: they share the rounding constants and
+the helpers (k-means++ seeds EM's cold start) that hold them to torch's results bit for
+bit, and splitting them would make those private names cross modules.
 """
 
 from __future__ import annotations

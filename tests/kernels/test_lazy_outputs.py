@@ -6,7 +6,7 @@ import pytest
 import torch
 
 from swarm_marl.engine import HostTensors, SwarmEngagement
-from swarm_marl.engine.numba_backend import HostDecodedAction
+from swarm_marl.engine.numba_parts import HostDecodedAction
 
 
 def test_host_tensors_is_a_read_only_mapping_of_shared_tensors():
