@@ -1,7 +1,7 @@
 """One decision step of the simulation per environment: rollout, contacts, kills, leaks.
 
-Same semantics as `swarm_marl.core.engagement` and `SwarmEngagement._finish_step` (read
-their docstrings for the rules); what differs is how contacts are found. Per
+Same semantics as `swarm_marl.core.engagement` and the torch backend's `simulate`
+(read their docstrings for the rules); what differs is how contacts are found. Per
 environment, each unit's whole step lies in a disc (centre: midpoint of its start and
 end; radius: half its longest possible path). Adversaries whose disc misses the box
 around all commander discs are left out first (early in an episode, all of them); the
