@@ -36,7 +36,7 @@ from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import play_episodes
 from swarm_marl.files import atomic_write_text
 from swarm_marl.selfplay.payoff import PayoffEntry
-from swarm_marl.sides.policies import MIXTURE_FILE
+from swarm_marl.sides.policies import POOL_WEIGHTS_FILE
 from swarm_marl.train.checkpoint import load_checkpoint
 from swarm_marl.train.config import RunConfig
 
@@ -161,7 +161,7 @@ def write_mixture(pool_folder: str | Path, mixture: dict[str, float]) -> Path:
     folder = Path(pool_folder)
     folder.mkdir(parents=True, exist_ok=True)
     text = json.dumps({"members": mixture}, indent=2, sort_keys=True) + "\n"
-    return atomic_write_text(folder / MIXTURE_FILE, text)
+    return atomic_write_text(folder / POOL_WEIGHTS_FILE, text)
 
 
 def _run_best_response(job: Job, console: Console) -> Path:
