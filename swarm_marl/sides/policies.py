@@ -13,6 +13,7 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import torch
 
@@ -21,6 +22,9 @@ from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.sides.networks import ActorNetwork, ObservationEncoder
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
 from swarm_marl.sides.specs import KINDS, SideSpec, parse_side_spec
+
+if TYPE_CHECKING:  # drivers import this module; the view type only annotates
+    from swarm_marl.sides.drivers import DriverView
 
 POOL_WEIGHTS_FILE = "mixture.json"
 """A pool folder's optional member weights (the file keeps its 0.1 name)."""
@@ -71,6 +75,13 @@ class FrozenPolicy:
     @torch.no_grad()
     def act(self, observation: torch.Tensor) -> torch.Tensor:
         return self.network(observation)
+
+    def __call__(self, engine: DriverView) -> torch.Tensor:
+        """(B, A) actions on `engine`'s latest observation of the policy's side."""
+        observation = engine.last_observations.get(self.side)
+        if observation is None:
+            observation = engine.observe()[self.side]
+        return self.act(observation)
 
 
 @dataclass(frozen=True)

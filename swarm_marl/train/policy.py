@@ -1,4 +1,5 @@
-"""A trained actor as an agent of either side: `PolicyAgent(actor, side)(engine) -> (B, 21)`."""
+"""A trained actor as an agent of either side: `PolicyAgent(actor, side)(engine) -> (B, 21)`
+for the learner's live actor, `load_policy(path, side)` for a policy file."""
 
 from __future__ import annotations
 
@@ -8,11 +9,10 @@ import torch
 from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 
-from swarm_marl.config import ScenarioConfig
 from swarm_marl.engine import SwarmEngagement
-from swarm_marl.train.builders import make_actor, side_keys
+from swarm_marl.sides.policies import FrozenPolicy
+from swarm_marl.train.builders import side_keys
 from swarm_marl.train.checkpoint import CheckpointError, load_policy_file
-from swarm_marl.train.config import AgentConfig
 
 
 class PolicyAgent:
@@ -36,29 +36,11 @@ class PolicyAgent:
 PolicyCommander = PolicyAgent  # the commander's case (side="commander")
 
 
-def actor_from_policy_file(payload: dict) -> TensorDictModule:
-    """Rebuild the (frozen, eval-mode) actor stored in a loaded policy file."""
-    try:
-        agent = AgentConfig.model_validate(payload["agent"])
-        scenario = ScenarioConfig.model_validate(payload["scenario"])
-        actor = make_actor(agent, scenario, payload["side"])
-        actor.module.load_state_dict(payload["actor"])
-    except (KeyError, RuntimeError, ValueError) as exc:
-        raise CheckpointError(
-            f"policy does not match this version's actor ({str(exc).splitlines()[0]})"
-        ) from None
-    actor.eval()
-    actor.requires_grad_(False)
-    return actor
-
-
-def load_policy(path: str | Path, side: str = "commander") -> tuple[PolicyAgent, dict]:
-    """A policy file (or a run folder's `policy.pt`) as an agent of `side`, with its payload."""
+def load_policy(path: str | Path, side: str = "commander") -> tuple[FrozenPolicy, dict]:
+    """A policy file (or a run folder's `policy.pt`, or a checkpoint) as an agent of
+    `side`, with its payload: `agent(engine) -> (B, A)` deterministic actions. The one
+    loader of policy files (`sides.policies.FrozenPolicy`), as the `policy:` driver uses."""
     payload = load_policy_file(path)
     if payload["side"] != side:
         raise CheckpointError(f"{path}: a {payload['side']} policy, not a {side} one")
-    try:
-        actor = actor_from_policy_file(payload)
-    except CheckpointError as exc:
-        raise CheckpointError(f"{path}: {exc}") from None
-    return PolicyAgent(actor, side), payload
+    return FrozenPolicy(payload, source=str(path)), payload

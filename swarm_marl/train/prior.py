@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModuleBase
+from tensordict.nn import TensorDictModule, TensorDictModuleBase
 from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 
@@ -81,9 +81,12 @@ def prior_policy(source: str, env: EnvBase, side: str = "commander", seed: int =
     if source == "heuristic":
         return HeuristicPolicy(env, seed)
     if source.startswith("policy:"):
-        agent, payload = load_policy(source.partition(":")[2], side)
+        policy, payload = load_policy(source.partition(":")[2], side)
         _check_policy_fits(source, ScenarioConfig.model_validate(payload["scenario"]), env)
-        return agent.actor
+        keys = side_keys(side)
+        return TensorDictModule(
+            policy.network, in_keys=[keys["observation"]], out_keys=[keys["action"]]
+        )
     raise ValueError(f"agent.prior.source: {source!r} has no policy to collect from")
 
 

@@ -111,7 +111,7 @@ def test_checkpoints_and_policies_load_weights_only(finished_run: Path):
 def test_policy_file_is_a_frozen_deep_copy_with_a_checked_hash(finished_run, tmp_path):
     commander, payload = load_policy(finished_run)
     assert payload["side"] == "commander" and len(payload["sha256"]) == 64
-    assert not any(p.requires_grad for p in commander.actor.parameters())
+    assert not any(p.requires_grad for p in commander.network.parameters())
     # the same actor from the full checkpoint (also loaded weights-only)
     _, from_checkpoint = load_policy(finished_run / "checkpoint.pt")
     assert from_checkpoint["sha256"] == payload["sha256"]
