@@ -37,7 +37,14 @@ nav:
   - Self-play: selfplay.md
   - Cluster (Ray): scaling.md
   - Speed: speed.md
-  - Results: results/index.md
+  - Results:
+      - results/index.md
+      - Main job: results/main_job.md
+      - Paper curriculum: results/paper_curriculum.md
+      - Scenario suite: results/scenario_suite.md
+      - Learned attackers: results/exploit.md
+      - Robustness: results/robustness.md
+      - Against the heuristic: results/heuristic_gaps.md
   - Other libraries: other_libraries.md
   - Contributing: contributing.md
   - API reference:
