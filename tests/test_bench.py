@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from swarm_marl.bench import benchmark_scale, scale_family
+from swarm_marl.bench import BenchOptions, bench_report, benchmark_scale, scale_family
 from swarm_marl.cli import main
 
 
@@ -67,3 +67,13 @@ def test_torchrl_rows_run_with_the_stated_torch_threads_and_restore_them():
     (row,) = benchmark_torchrl(sizes=[2], steps=1, backend="torch", threads=1)
     assert row.torch_threads == 1 and row.env_steps_per_second > 0
     assert torch.get_num_threads() == before
+
+
+def test_bench_report_starts_with_the_header_and_rejects_unknown_targets(monkeypatch):
+    import swarm_marl.bench.compile_time as compile_time
+
+    monkeypatch.setattr(compile_time, "_FIRST_STEP", "print(0.5)")
+    blocks = list(bench_report(["compile"], BenchOptions()))
+    assert blocks[0].startswith("torch ") and "0.5 s compiling into an empty cache" in blocks[1]
+    with pytest.raises(ValueError, match="unknown target"):
+        list(bench_report(["nothing"], BenchOptions()))
