@@ -32,7 +32,7 @@ from swarm_marl.core.memory import check_memory
 from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.core.rng import Seed, check_seeds
 from swarm_marl.core.sides import SIDES, Side
-from swarm_marl.engine.backend import Backend, choose_backend, make_backend
+from swarm_marl.engine.backend import BACKENDS, Backend, choose_backend, make_backend
 from swarm_marl.engine.control import DecodedAction
 from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS, StepOutcome
 from swarm_marl.engine.rewards import adversary_reward, commander_reward_terms
@@ -90,7 +90,7 @@ class SwarmEngagement:
         self.backend = choose_backend(cfg, self.device)
         """`"numba"` (compiled CPU kernels) or `"torch"`: who runs the decision step."""
         # before any (B, N) tensor exists; numba's contact search has no dense pair pass
-        check_memory(cfg, num_envs, self.device, dense_pairs=self.backend == "torch")
+        check_memory(cfg, num_envs, self.device, dense_pairs=BACKENDS[self.backend].dense_pairs)
         self.sides: dict[str, Side] = {
             name: Side(
                 name,

@@ -12,7 +12,7 @@ import pytest
 import torch
 
 from swarm_marl.adversaries.strategies import Spread, strategy_kernel
-from swarm_marl.bench.measure import BenchActions, worst_case_overrides
+from swarm_marl.bench import BenchActions, worst_case_overrides
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.kernels.parallel import PARALLEL_FROM
 from swarm_marl.kernels.step import BLOCK

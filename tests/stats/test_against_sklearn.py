@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from swarm_marl.bench.measure import random_blob_swarms
+from swarm_marl.bench import random_blob_swarms
 from swarm_marl.stats import (
     fit_gmm,
     fit_gmm_numba,
