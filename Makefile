@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: help setup train test lint bench docs docs-serve clean
+.PHONY: help setup train test test-fast lint bench docs docs-serve clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -24,6 +24,12 @@ train: setup
 
 test: setup
 	$(BIN)/python -m pytest
+
+# The suite without the tests marked `slow` (training runs, self-play, Ray, third-party
+# trainers, the scenario-wide checkers): under 3 minutes on 2 cores once the kernels are
+# compiled. `make test` and CI run everything.
+test-fast: setup
+	$(BIN)/python -m pytest -m "not slow"
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

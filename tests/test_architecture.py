@@ -178,9 +178,7 @@ def test_cycle_finder_finds_a_cycle():
 
 def test_imports_go_down_the_layers():
     back = {
-        (source, target)
-        for source, target in _layered_edges()
-        if _layer(target) > _layer(source)
+        (source, target) for source, target in _layered_edges() if _layer(target) > _layer(source)
     }
     assert back == set(ALLOWED_BACK_EDGES)
     assert len(ALLOWED_BACK_EDGES) <= 3
@@ -190,8 +188,7 @@ def test_kernels_are_a_leaf():
     outside = {
         (source, target)
         for source, target in _layered_edges()
-        if source.startswith("swarm_marl.kernels")
-        and not target.startswith("swarm_marl.kernels")
+        if source.startswith("swarm_marl.kernels") and not target.startswith("swarm_marl.kernels")
     }
     assert outside == set()
 
