@@ -10,6 +10,8 @@ import torch
 from swarm_marl.bench import BenchOptions, bench_report, benchmark_scale, scale_family
 from swarm_marl.cli import main
 
+pytestmark = pytest.mark.slow  # benchmark rows
+
 
 def test_scale_family_lists_the_shipped_sizes():
     family = scale_family()

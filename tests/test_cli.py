@@ -31,6 +31,7 @@ def test_unknown_scenario_exit_code_2(capsys):
     assert "unknown scenario 'paper_s7'; available:" in out and "paper_easy, paper_s1" in out
 
 
+@pytest.mark.slow
 def test_bench_runs_small(capsys, monkeypatch):
     import swarm_marl.bench.compile_time as compile_time
 
@@ -44,6 +45,7 @@ def test_bench_runs_small(capsys, monkeypatch):
     assert "0.2 s compiling into an empty cache, 0.2 s with the cache" in out
 
 
+@pytest.mark.slow
 def test_bench_env_with_steady_actions(capsys):
     argv = ["bench", "env", "--env-sizes", "2", "--actions", "steady", "--backends", "numba"]
     assert main(argv) == 0
@@ -80,6 +82,7 @@ def test_play_high_level_commanders_and_gif(tmp_path, capsys):
     assert "4 frames" in capsys.readouterr().out  # the start plus three steps
 
 
+@pytest.mark.slow
 def test_bench_env_and_stats_small(capsys):
     assert main(["bench", "env", "--env-sizes", "2", "--scenario", "paper_easy"]) == 0
     assert main(["bench", "stats", "--stats-sizes", "4"]) == 0

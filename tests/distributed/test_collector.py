@@ -12,6 +12,8 @@ from tensordict.nn import TensorDictSequential
 from swarm_marl.train import builders, load_run_config
 from swarm_marl.train.loop import TrainingRun, read_metrics, train
 
+pytestmark = pytest.mark.slow  # a local Ray instance and training runs
+
 pytest.importorskip("ray")
 
 SMALL = ["commander.spawn.0.count=12", "adversary.spawn.0.count=6", "max_cycles=12"]

@@ -22,6 +22,8 @@ from swarm_marl.selfplay.ray_jobs import RayJobMap
 from swarm_marl.selfplay.tournament import gather_entrants, run_tournament
 from tests.selfplay.test_loop import SMALL_SWARMS, TINY
 
+pytestmark = pytest.mark.slow  # a local Ray instance and self-play runs
+
 pytest.importorskip("ray")
 
 # Two generations (a commander, then an attacker) and three payoff entries; the

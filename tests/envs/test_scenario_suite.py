@@ -108,6 +108,7 @@ def band_failures(name: str, overrides=()) -> list[str]:
     return failures
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SUITE)
 def test_random_and_heuristic_commanders_score_within_the_calibrated_bands(name):
     assert band_failures(name) == []

@@ -14,6 +14,8 @@ from swarm_marl import make_torchrl_env, swarm_engagement_v0
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.kernels.rng import draw_bits, normal_fill, uniform_at
 
+pytestmark = pytest.mark.slow  # every checker again on the torch backend
+
 SCENARIOS = ("paper_s1", "paper_s2")
 
 

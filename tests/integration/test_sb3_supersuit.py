@@ -31,6 +31,8 @@ from stable_baselines3.common.vec_env import VecMonitor  # noqa: E402
 import swarm_marl  # noqa: E402
 from tests.integration.sb3_glue import PerAgentReturns, SB3SwarmVecEnv  # noqa: E402
 
+pytestmark = pytest.mark.slow  # third-party trainers and forked workers
+
 SCENARIO = "paper_s1"
 MAX_CYCLES = 5
 SMALL_NET = {"net_arch": [32, 32]}

@@ -93,6 +93,7 @@ def _agree(a: np.ndarray, b: np.ndarray) -> tuple[bool, str]:
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario", SHIPPED)
 @pytest.mark.parametrize("commander_kind", ["random", "heuristic"])
 def test_whole_episode_distributions_agree_between_backends(scenario, commander_kind):

@@ -18,6 +18,8 @@ from swarm_marl.selfplay.loop import STATE_FILE, run_selfplay
 from swarm_marl.selfplay.payoff import PayoffTable
 from swarm_marl.train import loop as train_loop
 
+pytestmark = pytest.mark.slow  # whole self-play runs
+
 REAL_RUN_JOB = jobs.run_job
 # Small swarms and short episodes keep every job to about a second or two.
 SMALL_SWARMS = ["commander.spawn.0.count=12", "adversary.spawn.0.count=6", "max_cycles=12"]

@@ -29,6 +29,8 @@ from swarm_marl.train.metrics import MetricsLog, read_metrics
 from swarm_marl.train.run_folder import RunFolder, RunFolderError, default_run_dir
 from tests.train.test_training import TINY
 
+pytestmark = pytest.mark.slow  # training runs, signals and resumes
+
 OVERRIDES = [a for a in TINY if a != "--set"]
 
 

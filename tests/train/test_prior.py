@@ -20,6 +20,8 @@ from swarm_marl.train.prior import (
 )
 from swarm_marl.train.stopping import StopRequest
 
+pytestmark = pytest.mark.slow  # training runs with prior data
+
 ACTION = builders.side_keys("commander")["action"]
 REWARD = ("next", *builders.side_keys("commander")["reward"])
 PRIOR = [

@@ -15,6 +15,8 @@ from swarm_marl.train.builders import make_actor, stage_scenario_config
 from swarm_marl.train.metrics import read_metrics
 from tests.train.test_training import TINY
 
+pytestmark = pytest.mark.slow  # training runs of either side
+
 OVERRIDES = [a for a in TINY if a != "--set"] + ["total_frames=256", "eval_every_frames=256"]
 
 

@@ -14,6 +14,8 @@ from swarm_marl.train import CheckpointError, builders, load_checkpoint, load_ru
 from swarm_marl.train import loop as train_loop
 from swarm_marl.train import metrics as train_metrics
 
+pytestmark = pytest.mark.slow  # training runs
+
 TINY = [
     "--set",
     "total_frames=512",

@@ -8,6 +8,8 @@ from swarm_marl.train import builders, load_run_config, train
 from swarm_marl.train import loop as train_loop
 from swarm_marl.train.transitions import STEPS_KEY, replay_rows
 
+pytestmark = pytest.mark.slow  # training runs with n-step returns
+
 REWARD = ("commander", "reward")
 DONE = ("commander", "done")
 
