@@ -317,8 +317,7 @@ class SwarmEngagement:
     ) -> StepOutcome:
         """`step_controls` on controls known to be valid (B, N, 2) float32 tensors."""
         controls = {"commander": commander_controls, "adversary": adversary_controls}
-        with self._phase("simulation"):
-            events = self._backend.simulate(self.sides, controls, self.engagement_rng)
+        events = self._backend.simulate(self.sides, controls, self.engagement_rng)  # timed by phase
         with self._phase("bookkeeping"):
             return self._score(events)
 

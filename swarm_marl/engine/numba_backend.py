@@ -119,7 +119,7 @@ class NumbaBackend:
         stats_rng: BatchRandom,
         timer: PhaseTimer,
     ) -> None:
-        self.config, self.num_envs = config, num_envs
+        self.config, self.num_envs, self.timer = config, num_envs, timer
         self.simulator = Simulator(config)
         self.observer = NumbaObserver(config, num_envs, device, stats_rng)
         self.group_controller = NumbaGroupController(config, device)
@@ -132,7 +132,10 @@ class NumbaBackend:
     def simulate(
         self, sides: Mapping[str, Side], controls: Mapping[str, torch.Tensor], rng: BatchRandom
     ) -> dict[str, np.ndarray]:
-        return self.simulator.step(sides, controls, rng)
+        if not self.timer.enabled:  # the phase context costs microseconds of a B = 1 step
+            return self.simulator.step(sides, controls, rng)
+        with self.timer.phase("simulation"):  # one kernel call: the bench's `sim` column
+            return self.simulator.step(sides, controls, rng)
 
     def array(self, name: str, tensor: torch.Tensor) -> np.ndarray:
         return self.views(name, tensor)
