@@ -224,7 +224,7 @@ def test_key_errors_from_loading_a_policy_are_one_line(tmp_path, capsys, monkeyp
     def broken(path):
         raise KeyError("rng")
 
-    monkeypatch.setattr("swarm_marl.train.evaluation.load_policy", broken)
+    monkeypatch.setattr("swarm_marl.train.run_evaluation.load_policy", broken)
     path = tmp_path / "checkpoint.pt"
     path.write_bytes(b"")
     assert main(["eval", str(path)]) == 2

@@ -13,8 +13,8 @@ from swarm_marl.cli import main
 from swarm_marl.train import TrainResult, load_checkpoint
 from swarm_marl.train import loop as train_loop
 from swarm_marl.train.config import StageConfig
-from swarm_marl.train.evaluation import evaluate_baselines
 from swarm_marl.train.multiseed import SeedEvaluation
+from swarm_marl.train.run_evaluation import evaluate_baselines
 
 # A tiny job: 20 vs 10 units, 6 decision steps, 128 frames of which the first 64 random.
 SMALL = ["commander.spawn.0.count=20", "adversary.spawn.0.count=10", "max_cycles=6"]

@@ -7,7 +7,7 @@ from swarm_marl import SwarmEngagement
 from swarm_marl.config import load_scenario
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.engine.observation import (
-    MIXTURE_FIELDS,
+    GMM_FIELDS,
     MOTION_FIELDS,
     SwarmObserver,
     SwarmSummary,
@@ -38,7 +38,7 @@ def test_slices_tile_the_vector_in_the_documented_order(layout, parts, k):
     slices = observation_layout(cfg)
     assert list(slices) == parts
     sizes = {
-        "mixture": len(MIXTURE_FIELDS) * k,
+        "mixture": len(GMM_FIELDS) * k,
         "weights": k,
         "alive": 1,
         "time_left": 1,
@@ -86,7 +86,7 @@ def test_observer_writes_each_part_where_the_layout_says(layout, parts):
     time_left = torch.full((num_envs,), 0.9)
     vector = observer._vector(own, other, time_left)
 
-    def mixture(side: SwarmSummary) -> torch.Tensor:  # per component: MIXTURE_FIELDS
+    def mixture(side: SwarmSummary) -> torch.Tensor:  # per component: GMM_FIELDS
         fit = side.fit
         fields = [fit.means[..., 0], fit.means[..., 1]]
         fields += [fit.covariances[..., i, j] for i in range(2) for j in range(2)]

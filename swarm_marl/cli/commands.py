@@ -44,8 +44,8 @@ from swarm_marl.train.config import (
     load_saved_run_config,
     training_curricula,
 )
-from swarm_marl.train.evaluation import learner_name, resolve_commander, resolve_entries
 from swarm_marl.train.multiseed import plan_seeds, train_seeds
+from swarm_marl.train.run_evaluation import learner_name, resolve_commander, resolve_entries
 from swarm_marl.train.run_folder import default_run_dir
 
 console = Console(width=max(120, Console().width))

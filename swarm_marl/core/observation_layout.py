@@ -10,9 +10,10 @@ import numpy as np
 
 from swarm_marl.config import ScenarioConfig
 
-MIXTURE_FIELDS = ("mean_x", "mean_y", "cov_xx", "cov_xy", "cov_yx", "cov_yy")
+GMM_FIELDS = ("mean_x", "mean_y", "cov_xx", "cov_xy", "cov_yx", "cov_yy")
 """One component's numbers in a swarm's mixture block (K of these in a row)."""
-COMPONENT_MEAN, COMPONENT_COVARIANCE = slice(0, 2), slice(2, 6)  # within MIXTURE_FIELDS
+MIXTURE_FIELDS = GMM_FIELDS  # its 0.1 name, kept for 0.2.x
+COMPONENT_MEAN, COMPONENT_COVARIANCE = slice(0, 2), slice(2, 6)  # within GMM_FIELDS
 MOTION_FIELDS = ("vx", "vy", "omega")
 """One component's numbers in a motion block: v cos θ / v_max, v sin θ / v_max, ω / ω_max."""
 
@@ -20,13 +21,13 @@ MOTION_FIELDS = ("vx", "vy", "omega")
 def observation_layout(config: ScenarioConfig) -> dict[str, slice]:
     """Where each part of one side's observation vector lies, in vector order.
 
-    `own_mixture`, `other_mixture`: K × `MIXTURE_FIELDS` each; with the extended
+    `own_mixture`, `other_mixture`: K × `GMM_FIELDS` each; with the extended
     layout then `own_weights`, `other_weights` (K each), `own_alive`, `other_alive`
     (alive fractions), `time_left` (one each), `own_motion`, `other_motion`
     (K × `MOTION_FIELDS` each). The slices tile the vector without gaps.
     """
     k = config.observation.n_components
-    sizes = {"own_mixture": len(MIXTURE_FIELDS) * k, "other_mixture": len(MIXTURE_FIELDS) * k}
+    sizes = {"own_mixture": len(GMM_FIELDS) * k, "other_mixture": len(GMM_FIELDS) * k}
     if config.observation.layout == "extended":
         sizes.update(
             own_weights=k,
@@ -65,7 +66,7 @@ def observation_bounds(config: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
     margin = config.map.out_of_bounds_margin
     bx, by = 0.5 + margin / width, 0.5 + margin / height  # alive units stay within these
     cov_high = max(bx, by) ** 2 + covariance_floor(config)
-    bounds = {  # (low, high) of one element, or of one component's MIXTURE_FIELDS
+    bounds = {  # (low, high) of one element, or of one component's GMM_FIELDS
         "mixture": ([-bx, -by, 0.0, -cov_high, -cov_high, 0.0], [bx, by, *[cov_high] * 4]),
         "weights": ([0.0], [1.0]),
         "alive": ([0.0], [1.0]),
@@ -83,6 +84,7 @@ def observation_bounds(config: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
 __all__ = [
     "COMPONENT_COVARIANCE",
     "COMPONENT_MEAN",
+    "GMM_FIELDS",
     "MIXTURE_FIELDS",
     "MOTION_FIELDS",
     "observation_bounds",

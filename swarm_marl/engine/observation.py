@@ -20,7 +20,7 @@ canonical order (by μx). The GMM is warm-started from the previous decision ste
 cold-started (seeded k-means++) after a reset. The warm start carries each unit's
 previous responsibilities over to its new position (one M-step), so components move
 with their units. Empty components and swarms follow the encoding of
-`swarm_marl.stats.mixture` (weight 0, mean at the swarm centroid or the map centre,
+`swarm_marl.stats.gmm` (weight 0, mean at the swarm centroid or the map centre,
 covariance = the floor), so the vector is always finite and inside
 `observation_bounds`.
 """
@@ -37,6 +37,7 @@ from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.core.observation_layout import (  # the layout names, re-exported here too
     COMPONENT_COVARIANCE,
     COMPONENT_MEAN,
+    GMM_FIELDS,
     MIXTURE_FIELDS,
     MOTION_FIELDS,
     covariance_floor,
@@ -47,7 +48,7 @@ from swarm_marl.core.observation_layout import (  # the layout names, re-exporte
 )
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats import GaussianMixtureFit, get_backend
-from swarm_marl.stats.mixture import responsibilities
+from swarm_marl.stats.gmm import responsibilities
 
 
 @dataclass
@@ -244,6 +245,7 @@ def _merge_fits(
 __all__ = [
     "COMPONENT_COVARIANCE",
     "COMPONENT_MEAN",
+    "GMM_FIELDS",
     "MIXTURE_FIELDS",
     "MOTION_FIELDS",
     "SwarmObserver",

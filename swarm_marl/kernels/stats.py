@@ -1,7 +1,7 @@
 """Numba kernels of the swarm statistics: seeded k-means (Lloyd) and the 2-D GMM (EM).
 
 Twins of `swarm_marl.stats.clustering.kmeans` / `kmeans_plus_plus` / `point_uniforms`
-and `swarm_marl.stats.mixture.fit_gmm` / `canonical_fit`, with the same semantics but
+and `swarm_marl.stats.gmm.fit_gmm` / `canonical_fit`, with the same semantics but
 one environment at a time: each `*_env` function handles one environment's (N, D)
 units, and `kmeans` / `fit_gmm` run it over a batch with a serial or a parallel
 (`prange` over environments) driver. Numpy arrays in, preallocated `*_out` arrays
@@ -441,7 +441,7 @@ def _m_step(
     params: np.ndarray,
     mass: np.ndarray,
 ) -> None:
-    """`mixture._m_step` in float64: packed params (K, 6) `[w, μx, μy, σxx, σxy, σyy]`
+    """`gmm._m_step` in float64: packed params (K, 6) `[w, μx, μy, σxx, σxy, σyy]`
     and masses (K,) from (K, N) responsibilities (0 for dead points) of the centred
     points (xs, ys)."""
     num_components, num_points = resp.shape
@@ -523,7 +523,7 @@ def _e_step(
     scratch: np.ndarray,
     bits: np.ndarray,
 ) -> float:
-    """`mixture._e_step` in float64: (K, N) responsibilities (0 for dead points and
+    """`gmm._e_step` in float64: (K, N) responsibilities (0 for dead points and
     disabled components); returns the mean log-likelihood per alive point.
 
     Component by component over all points, so each loop runs over contiguous arrays

@@ -17,7 +17,7 @@ from swarm_marl.config import ScenarioConfig
 from swarm_marl.core.observation_layout import (
     COMPONENT_COVARIANCE,
     COMPONENT_MEAN,
-    MIXTURE_FIELDS,
+    GMM_FIELDS,
     observation_layout,
     observation_size,
 )
@@ -40,7 +40,7 @@ class ObservationEncoder(nn.Module):
         scale = torch.ones(size)
         layout = observation_layout(config)
         for part in ("own_mixture", "other_mixture"):
-            fields = len(MIXTURE_FIELDS)
+            fields = len(GMM_FIELDS)
             components = scale[layout[part]].view(-1, fields)  # views into the buffers
             components[:, COMPONENT_MEAN] = 2.0
             components[:, COMPONENT_COVARIANCE] = 4.0

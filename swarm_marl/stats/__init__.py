@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from swarm_marl.stats.clustering import KMeansResult, kmeans, kmeans_plus_plus
-from swarm_marl.stats.mixture import GaussianMixtureFit, fit_gmm
+from swarm_marl.stats.gmm import GaussianMixtureFit, fit_gmm
 from swarm_marl.stats.numba_backend import fit_gmm_numba, kmeans_numba
 from swarm_marl.stats.reference import fit_gmm_sklearn, kmeans_sklearn
 

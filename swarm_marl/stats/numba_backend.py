@@ -22,7 +22,7 @@ from swarm_marl.core.rng import BatchRandom, RandomSubset, check_seed, derive_ke
 from swarm_marl.kernels import stats as kernels
 from swarm_marl.kernels.parallel import runs_parallel
 from swarm_marl.stats.clustering import KMeansResult, as_cluster_counts, as_point_mask
-from swarm_marl.stats.mixture import GaussianMixtureFit
+from swarm_marl.stats.gmm import GaussianMixtureFit
 
 
 def _compute_dtype(points: torch.Tensor) -> torch.dtype:
@@ -157,7 +157,7 @@ def kmeans_numba(
 def _packed_parameters(
     init: GaussianMixtureFit | tuple[torch.Tensor, torch.Tensor, torch.Tensor],
 ) -> np.ndarray:
-    """(B, K, 6) float64 `[w, μx, μy, σxx, σxy, σyy]` of a previous fit (`mixture._pack`)."""
+    """(B, K, 6) float64 `[w, μx, μy, σxx, σxy, σyy]` of a previous fit (`gmm._pack`)."""
     weights, means, cov = (
         (init.weights, init.means, init.covariances)
         if isinstance(init, GaussianMixtureFit)

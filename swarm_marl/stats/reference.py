@@ -24,7 +24,7 @@ from threadpoolctl import ThreadpoolController
 
 from swarm_marl.core.rng import BatchRandom
 from swarm_marl.stats.clustering import KMeansResult, as_cluster_counts, as_point_mask
-from swarm_marl.stats.mixture import GaussianMixtureFit, canonical_fit
+from swarm_marl.stats.gmm import GaussianMixtureFit, canonical_fit
 
 
 @cache

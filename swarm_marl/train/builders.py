@@ -22,7 +22,7 @@ from swarm_marl.config import ScenarioConfig, load_scenario
 from swarm_marl.core.sides import SIDES
 from swarm_marl.sides.networks import ActorNetwork, CriticNetwork, ObservationEncoder
 from swarm_marl.train.config import AgentConfig, StageConfig
-from swarm_marl.train.scenario_mix import ScenarioMixtureEnv
+from swarm_marl.train.scenario_mix import ScenarioMixEnv
 
 
 def side_keys(side: str) -> dict[str, tuple[str, str]]:
@@ -58,10 +58,10 @@ def make_env(
     seed: int = 0,
     side: str = "commander",
     opponent: str | None = None,
-) -> ScenarioMixtureEnv:
+) -> ScenarioMixEnv:
     """The batched environment of a curriculum stage (a weighted scenario mixture), in
     which `side` acts and `opponent` drives the other side."""
-    return ScenarioMixtureEnv(
+    return ScenarioMixEnv(
         stage.scenarios,
         num_envs,
         device=device,

@@ -40,7 +40,6 @@ from swarm_marl.train.checkpoint import (
 )
 from swarm_marl.train.config import RunConfig
 from swarm_marl.train.curriculum import Curriculum, CurriculumState
-from swarm_marl.train.evaluation import evaluate, evaluate_baselines, write_gifs
 from swarm_marl.train.learner import Learner
 from swarm_marl.train.metrics import (
     EpisodeReturns,
@@ -53,6 +52,7 @@ from swarm_marl.train.metrics import (
 )
 from swarm_marl.train.policy import PolicyAgent
 from swarm_marl.train.prior import TeacherLabels, collect_prior, prior_policy
+from swarm_marl.train.run_evaluation import evaluate, evaluate_baselines, write_gifs
 from swarm_marl.train.run_folder import RunFolder
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
 from swarm_marl.train.transitions import replay_rows

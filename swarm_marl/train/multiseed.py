@@ -24,15 +24,15 @@ from swarm_marl.evaluation import aggregate_groups, json_figures, summarise
 from swarm_marl.files import atomic_write_text
 from swarm_marl.train.checkpoint import load_checkpoint
 from swarm_marl.train.config import RunConfig, load_run_config
-from swarm_marl.train.evaluation import (
+from swarm_marl.train.loop import train
+from swarm_marl.train.metrics import plot_seed_curves
+from swarm_marl.train.policy import load_policy
+from swarm_marl.train.run_evaluation import (
     EVAL_SEED,
     baseline_episodes,
     evaluate_episodes,
     learner_name,
 )
-from swarm_marl.train.loop import train
-from swarm_marl.train.metrics import plot_seed_curves
-from swarm_marl.train.policy import load_policy
 from swarm_marl.train.run_folder import default_run_dir, holds_a_run
 
 SEED_MODES = ("new", "skip", "resume", "restart")

@@ -34,7 +34,7 @@ def split_batch(weights: Sequence[float], num_envs: int) -> list[int]:
     return counts
 
 
-class ScenarioMixtureEnv(EnvBase):
+class ScenarioMixEnv(EnvBase):
     """Several `SwarmTorchRLEnv`s presented as one batch of `num_envs` environments."""
 
     batch_locked = True
@@ -118,3 +118,6 @@ def _flags(part: SwarmTorchRLEnv) -> tuple[torch.Tensor, torch.Tensor]:
 
 def _as_mapping(overrides: Sequence[str]) -> dict:
     return {".".join(path): value for path, value in map(parse_override, overrides)}
+
+
+ScenarioMixtureEnv = ScenarioMixEnv  # its 0.1 name, kept for 0.2.x

@@ -219,7 +219,7 @@ def test_bad_input_is_rejected_clearly(call, message, fit_gmm, kmeans):
 @BATCHED
 def test_responsibilities_have_no_subnormals_and_empty_components_get_exact_zeros(fit_gmm, kmeans):
     """Underflowing exp must give exact zeros, not subnormals (30-60x slower arithmetic)."""
-    from swarm_marl.stats.mixture import GaussianMixtureFit, responsibilities
+    from swarm_marl.stats.gmm import GaussianMixtureFit, responsibilities
 
     # two components 1 apart with std 0.05: log-odds run linearly over [-200, 200] along
     # the points, so many points fall where exp(log-odds) would be subnormal

@@ -6,7 +6,7 @@ from torchrl.envs.utils import check_env_specs
 from swarm_marl.config import ConfigError
 from swarm_marl.train.config import CurriculumConfig, load_run_config
 from swarm_marl.train.curriculum import Curriculum
-from swarm_marl.train.scenario_mix import ScenarioMixtureEnv, split_batch
+from swarm_marl.train.scenario_mix import ScenarioMixEnv, split_batch
 
 
 def curriculum(**promotion):
@@ -86,7 +86,7 @@ def test_split_batch():
 
 
 def test_mixture_env_specs_and_overrides():
-    env = ScenarioMixtureEnv(
+    env = ScenarioMixEnv(
         {"paper_easy": 0.5, "paper_s2": 0.5},
         num_envs=4,
         overrides={"paper_easy": ["commander.spawn.0.count=60"]},

@@ -1,4 +1,4 @@
-"""`swarm_marl.train.evaluation`: names to commanders and the entries `eval` plays."""
+"""`swarm_marl.train.run_evaluation`: names to commanders and the entries `eval` plays."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 from swarm_marl.config import ConfigError
 from swarm_marl.evaluation import RUNS_GROUP
 from swarm_marl.sides.baselines import PER_UNIT_CONTROLLERS
-from swarm_marl.train.evaluation import learner_name, resolve_commander, resolve_entries
+from swarm_marl.train.run_evaluation import learner_name, resolve_commander, resolve_entries
 
 
 def test_baselines_by_name():
