@@ -12,6 +12,10 @@ All tensors carry a leading batch axis B; there is no Python loop over environme
 
 Finished environments are not frozen: callers reset them (`reset(env_ids=...)`)
 before stepping them again, as the environment adapters do.
+
+The module is one class of about 500 lines: its methods are the engine API every view,
+driver and trainer calls (reset, the two step levels, observation, state save and load);
+what differs between backends lives behind `engine.backend.Backend`.
 """
 
 from __future__ import annotations
