@@ -44,7 +44,7 @@ $(DOCS_STAMP): $(STAMP)
 # The documentation site (mkdocs.yml, sources in docs/): built into site/; any broken
 # link or missing API reference fails the build.
 docs: $(DOCS_STAMP)
-	$(BIN)/mkdocs build --strict
+	PYTHONWARNINGS=ignore::DeprecationWarning $(BIN)/mkdocs build --strict  # the API pages import the old paths too
 
 docs-serve: $(DOCS_STAMP)
 	$(BIN)/mkdocs serve

@@ -4,4 +4,5 @@ import sys
 
 from swarm_marl.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # not when a tool (e.g. the docs build) imports the module
+    sys.exit(main())
