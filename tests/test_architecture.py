@@ -2,8 +2,8 @@
 
 The graph is read from the source (no import runs): an edge A -> B for every
 `import`/`from ... import` of B in A outside `if TYPE_CHECKING:` blocks, inside
-functions too. `from package import name` is an edge to the package's `__init__`
-unless `name` is a module of it.
+functions too. `from package import name` is an edge to the package's `__init__` (it
+runs first), and to `package.name` too where that is a module.
 """
 
 from __future__ import annotations
@@ -76,6 +76,7 @@ def _imports(tree: ast.AST, module: str, is_package: bool):
                     target = f"{prefix}.{child.module}" if child.module else prefix
                 else:
                     target = child.module or ""
+                yield target, in_function, child  # runs the package's __init__ first
                 for alias in child.names:
                     yield f"{target}.{alias.name}", in_function, child
             yield from visit(child, nested)
@@ -97,7 +98,7 @@ def _graph():
     for name, path in modules.items():
         tree = ast.parse(path.read_text())
         for target, in_function, node in _imports(tree, name, path.name == "__init__.py"):
-            if in_function:
+            if in_function and (name, node.lineno) not in {(m, n) for m, _, n in inner}:
                 inner.append((name, target, node.lineno))
             found = resolve(target) if target.startswith("swarm_marl") else None
             if found and found != name:

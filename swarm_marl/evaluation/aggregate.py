@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm_marl.evaluation import intervals
+import swarm_marl.evaluation.intervals as intervals
 from swarm_marl.evaluation.episodes import EpisodeFigures
 
 AGGREGATE_METRICS = ("elimination_rate", "leak_rate", "clear_rate", "return", "lost")

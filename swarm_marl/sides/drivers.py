@@ -9,37 +9,20 @@ other environments do, so an episode does not depend on its neighbours in the ba
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING
 
 import torch
 
-from swarm_marl.adversaries import AttackStrategy, EngagementView, make_strategy
-from swarm_marl.config import ScenarioConfig
+from swarm_marl.adversaries import AttackStrategy, make_strategy
 from swarm_marl.core.rng import BatchRandom
-from swarm_marl.core.sides import Side
 from swarm_marl.sides.policies import FrozenPolicy, PolicyCache, read_pool, sampling_probabilities
 from swarm_marl.sides.specs import SideSpec
+from swarm_marl.sides.view import DriverView
 
 if TYPE_CHECKING:
     from swarm_marl.engine.control import DecodedAction
 
 Step = tuple[torch.Tensor, "DecodedAction | None"]  # (B, N, 2) controls, decoded group action
-
-
-class DriverView(Protocol):
-    """What a driver sees of the engine (`SwarmEngagement` is one)."""
-
-    config: ScenarioConfig
-    num_envs: int
-    device: torch.device
-    action_size: int
-    sides: Mapping[str, Side]
-    last_observations: Mapping[str, torch.Tensor]
-
-    def observe(self) -> dict[str, torch.Tensor]: ...
-    def adversary_view(self) -> EngagementView: ...
-    def decode(self, side: str, action: torch.Tensor) -> DecodedAction: ...
 
 
 class Driver:

@@ -13,7 +13,6 @@ import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import torch
 
@@ -22,9 +21,7 @@ from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.sides.networks import ActorNetwork, ObservationEncoder
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
 from swarm_marl.sides.specs import KINDS, SideSpec, parse_side_spec
-
-if TYPE_CHECKING:  # drivers import this module; the view type only annotates
-    from swarm_marl.sides.drivers import DriverView
+from swarm_marl.sides.view import DriverView
 
 POOL_WEIGHTS_FILE = "mixture.json"
 """A pool folder's optional member weights (the file keeps its 0.1 name)."""

@@ -12,7 +12,7 @@ from typing import Any
 
 import torch
 
-from swarm_marl.train import builders
+import swarm_marl.train.builders as builders
 from swarm_marl.train.config import RunConfig
 from swarm_marl.train.prior import behaviour_cloning_loss, teacher_key
 from swarm_marl.train.stopping import StopRequest

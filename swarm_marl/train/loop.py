@@ -27,8 +27,8 @@ from rich.markup import escape
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from tensordict.nn import TensorDictSequential
 
+import swarm_marl.train.builders as builders
 from swarm_marl.files import atomic_write_text
-from swarm_marl.train import builders
 from swarm_marl.train.checkpoint import (
     CheckpointError,
     load_checkpoint,
