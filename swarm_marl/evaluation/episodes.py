@@ -19,7 +19,8 @@ from swarm_marl.engine import StepOutcome, SwarmEngagement
 
 @dataclass
 class EpisodeFigures:
-    """Per-environment figures of one finished episode each, (B,) float tensors."""
+    """Per-environment figures of one finished episode each, (B,) float tensors (returns
+    in float64)."""
 
     steps: torch.Tensor
     returns: torch.Tensor
@@ -77,8 +78,11 @@ def play_episodes(
     num_envs = engine.num_envs
     running = torch.ones(num_envs, dtype=torch.bool, device=engine.device)
     zeros = lambda: torch.zeros(num_envs, device=engine.device)  # noqa: E731
-    steps, returns, eliminated, leaked, lost = zeros(), zeros(), zeros(), zeros(), zeros()
-    adversary_returns = zeros()
+    steps, eliminated, leaked, lost = zeros(), zeros(), zeros(), zeros()
+    # Returns add up in float64: a float32 sum of rewards that cancel leaves round-off
+    # (3e-7 instead of 0), which a meta-solver would read as a preference.
+    returns = torch.zeros(num_envs, dtype=torch.float64, device=engine.device)
+    adversary_returns = torch.zeros_like(returns)
     while bool(running.any()):
         if per_unit:
             out: StepOutcome = engine.step_controls(commander(engine))
@@ -91,8 +95,8 @@ def play_episodes(
             engine.observe()
         if renderer is not None and bool(running[0]):
             frames.append(renderer.rgb_array(engine))
-        returns += torch.where(running, out.reward, 0.0)
-        adversary_returns += torch.where(running, out.adversary_reward, 0.0)
+        returns += torch.where(running, out.reward.double(), 0.0)
+        adversary_returns += torch.where(running, out.adversary_reward.double(), 0.0)
         ended = running & (out.terminated | out.truncated)
         totals = engine.episode_totals
         eliminated = torch.where(ended, totals["eliminated"].float(), eliminated)

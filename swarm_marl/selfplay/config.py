@@ -112,7 +112,13 @@ class SelfPlayConfig(Section):
     seed: Annotated[int, Field(ge=0)] = 0
     """Base seed of the best responses (each job derives its own)."""
     exploitability_frames: Annotated[int, Field(ge=0)] = 0
-    """Frames of the fresh best responses that estimate exploitability at the end (0: skip)."""
+    """Frames of the fresh best responses that bound each generation's exploitability from
+    below (0: none; the bounds from the payoff table are written every generation)."""
+    exploitability_every: Annotated[int, Field(ge=0)] = 0
+    """Fresh best responses on every k-th generation and the last (0: the last only)."""
+    exploitability_init: Literal["scratch", "latest"] = "scratch"
+    """Fresh best responses from scratch, or warm-started from the role's latest best
+    response (`latest`: its checkpoint and replay; the budget counts on top)."""
 
     # ---- where the jobs run (may change on resume)
     executor: Literal["local", "ray"] = "local"
@@ -192,7 +198,14 @@ def load_saved_selfplay_config(
     return validate_config(SelfPlayConfig, data, str(path))
 
 
-RESUME_OVERRIDABLE = ("generations", "exploitability_frames", "executor", "ray.*")
+RESUME_OVERRIDABLE = (
+    "generations",
+    "exploitability_frames",
+    "exploitability_every",
+    "exploitability_init",
+    "executor",
+    "ray.*",
+)
 
 
 def _check_references(config: SelfPlayConfig) -> None:

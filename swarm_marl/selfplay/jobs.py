@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 from rich.console import Console
 
 from swarm_marl import train as training  # `training.train` at call time: tests may wrap it
@@ -209,24 +210,51 @@ def _run_payoff(job: Job) -> Path:
     )
     figures = play_episodes(engine)
     attackers = figures.num_attackers
+    returns = figures.returns.double().numpy()
     entry = PayoffEntry.from_episodes(
         inputs["commander"],
         inputs["adversary"],
-        figures.returns.double().numpy(),
+        returns,
         (figures.eliminated / attackers).double().numpy(),
         (figures.leaked / attackers).double().numpy(),
     )
-    return write_entry(job.output, entry)
+    return write_entry(job.output, entry, returns=returns.tolist())
 
 
-def write_entry(path: str | Path, entry: PayoffEntry) -> Path:
+def write_entry(
+    path: str | Path, entry: PayoffEntry, returns: Sequence[float] | None = None
+) -> Path:
+    """A payoff job's output: the entry's fields, and with `returns` the episode returns
+    in environment order (what the bootstrap intervals of the meta-game resample)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    return atomic_write_text(path, json.dumps(asdict(entry), indent=2) + "\n")
+    data: dict[str, Any] = asdict(entry)
+    if returns is not None:
+        data["returns"] = [float(value) for value in returns]
+    return atomic_write_text(path, json.dumps(data, indent=2) + "\n")
+
+
+def _read_job_file(path: str | Path) -> dict[str, Any]:
+    data = json.loads(Path(path).read_text())
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: a payoff job file holds a JSON object")
+    return data
 
 
 def read_entry(path: str | Path) -> PayoffEntry:
-    return PayoffEntry(**json.loads(Path(path).read_text()))
+    """The `PayoffEntry` of a payoff job's output."""
+    return PayoffEntry.from_dict(_read_job_file(path))
+
+
+def read_returns(path: str | Path) -> np.ndarray | None:
+    """The episode returns a payoff job's output recorded (None: written without them)."""
+    returns = _read_job_file(path).get("returns")
+    if returns is None:
+        return None
+    values = np.asarray(returns, dtype=np.float64)
+    if values.ndim != 1 or not values.size or not np.all(np.isfinite(values)):
+        raise ValueError(f"{path}: `returns` must be a non-empty list of finite numbers")
+    return values
 
 
 __all__ = [
@@ -238,6 +266,7 @@ __all__ = [
     "best_response_job",
     "payoff_job",
     "read_entry",
+    "read_returns",
     "run_job",
     "train_job",
     "write_entry",

@@ -8,13 +8,20 @@ runs, for each generation:
    commander also meets the scripted anchors, with `anchor_weight`), and snapshot it into
    its pool;
 2. `update_empirical_gamestate`: fill only the new rows and columns of the payoff table;
-3. `update_meta_strategies`: solve the restricted game with
-   `solvers.META_SOLVERS[meta_solver]` (giving the next generation's training mixtures)
-   and redraw the plots.
+3. `update_meta_strategies`: solve the meta-game over both strategy sets (the scripted
+   anchors are adversary strategies like the snapshots) with
+   `solvers.META_SOLVERS[meta_solver]`, giving the next generation's training mixtures,
+   and redraw the plots;
+4. `update_exploitability`: lower bounds on each role's exploitability for every
+   generation so far, with bootstrap intervals (`selfplay.exploitability`), and on the
+   generations `exploitability_every` names, fresh best responses of
+   `exploitability_frames` frames against this generation's mixtures.
 
 Generation 0: a commander trained against the scripted anchors (or loaded from a file);
-the scripted strategies stay in the adversary pool as fixed anchors. After the last
-generation, `exploitability_frames > 0` estimates exploitability with fresh best responses.
+the scripted strategies stay in the adversary strategy set as fixed anchors. With
+`schedule: both` the two best responses of a generation train at once, each against the
+previous generation's mixture (as in OpenSpiel's psro_v2), so generation 1's commander
+meets generation 0's adversary mixture: the anchors, weighted by the meta-solver.
 
 Where each part lives: the jobs a step plans in `selfplay.plan`, pool snapshots in
 `selfplay.pool`, the meta-game (solution, ratings, training mixtures) in
@@ -29,16 +36,20 @@ Run folder::
     selfplay_state.json     completed jobs and steps (atomic, after each one)
     payoff.csv, payoff.png  the payoff table (commander returns) and its heatmap
     nash.png, ratings.png   meta-strategy mixtures and Bradley–Terry ratings per generation
-    meta/gNNN.json          per generation: pools, restricted payoff, mixtures, game value,
-                            the next generation's training mixtures, ratings
+    training.png            the opponent mixture each generation's best responses met
+    meta/gNNN.json          per generation: strategy sets, payoff with 95% intervals,
+                            mixtures, game value with and without the anchors, the next
+                            generation's training mixtures, ratings
     pool/<role>/gNNN.pt     frozen snapshots (copies of the best response's policy.pt)
     pool/<role>/gNNN.json   snapshot metadata: parent, generation, frames, training
                             opponent mixture, seed, sha256
     pool/<role>/mixture.json  the weights the last best response against this pool used
     runs/gNNN-<role>/       best-response training runs (resumable)
     jobs/payoff/*.json      one payoff job's output each
-    exploitability.json     (with exploitability_frames > 0) fresh best responses' gains
-    exploitability/gNNN-<role>/  their training runs (against generation NNN's meta-game)
+    exploitability.csv/png  lower bounds per generation and role, NashConv, intervals
+    exploitability.json     the last generation's bounds
+    exploitability/gNNN-<role>/  fresh best responses' runs (against generation NNN's
+                            meta-game; with exploitability_frames > 0)
 
 Resume: every completed job (best response, payoff entry) and step (snapshot, meta-game)
 is recorded in `selfplay_state.json` before the next starts; `--resume DIR` replays the
@@ -62,17 +73,33 @@ from swarm_marl.files import atomic_write_text
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.config import SelfPlayConfig
 from swarm_marl.selfplay.exploitability import (
+    CSV_FILE,
     REPORT_FILE,
+    EpisodeBank,
+    Row,
     evaluation_jobs,
-    exploitability_report,
     fresh_best_responses,
+    fresh_generation,
+    fresh_name,
+    generation_rows,
+    read_rows,
+    report,
+    write_rows,
 )
 from swarm_marl.selfplay.lock import RunLock
 from swarm_marl.selfplay.meta_game import Meta, pool_names, solve_meta_game
-from swarm_marl.selfplay.paths import RunPaths, anchor_name, generation_tag, policy_name
+from swarm_marl.selfplay.paths import (
+    EXPLOITABILITY_JOBS,
+    ROLES,
+    RunPaths,
+    anchor_name,
+    generation_tag,
+    other_role,
+    policy_name,
+)
 from swarm_marl.selfplay.payoff import PayoffTable, in_plan_order
 from swarm_marl.selfplay.plan import best_response_job, payoff_job
-from swarm_marl.selfplay.plots import run_plots
+from swarm_marl.selfplay.plots import exploitability_plot, run_plots
 from swarm_marl.selfplay.pool import load_initial_commander, snapshot_best_response
 from swarm_marl.selfplay.ray_jobs import RayJobMap
 from swarm_marl.selfplay.state import STATE_FILE, RunState, check_resume, write_header
@@ -122,8 +149,6 @@ class SelfPlayRun:
         try:
             for generation in range(config.generations):
                 self.iteration(generation)
-            if config.exploitability_frames > 0:
-                self.exploitability(config.generations - 1)
         except jobs.JobInterrupted as stop:
             self._interrupted(stop.job.name)
             return stop.exit_code
@@ -134,10 +159,12 @@ class SelfPlayRun:
         return 0
 
     def iteration(self, generation: int) -> None:
-        """One PSRO iteration: best responses, then the payoff table, then the meta-game."""
+        """One PSRO iteration: best responses, the payoff table, the meta-game, then the
+        exploitability bounds."""
         self.update_agents(generation)
         self.update_empirical_gamestate(generation)
         self.update_meta_strategies(generation)
+        self.update_exploitability(generation)
 
     # ------------------------------------------------------------------ 1. best responses
     def update_agents(self, generation: int) -> None:
@@ -226,50 +253,95 @@ class SelfPlayRun:
             atomic_write_text(path, json.dumps(meta, indent=2) + "\n")
             self.state.record(step, {"value": meta["value"]})
         meta = self.meta(generation)
-        names = pool_names(config, generation)
-        commanders, adversaries = names["commander"], names["adversary"]
         value = "undefined" if meta["value"] is None else f"{meta['value']:.3g}"
+        without = meta.get("value_without_anchors")
+        learned = [n for n in meta["adversaries"] if n not in self.anchors]
+        anchor_share = sum(meta["adversary_mixture"].get(a, 0.0) for a in self.anchors)
         self._log(
             generation,
-            f"meta-game ({config.meta_solver}) value {value}; vs anchors "
-            f"{meta['value_vs_anchors']:.3g}; pools {len(commanders)} commanders, "
-            f"{len(adversaries)} adversaries + {len(self.anchors)} anchors",
+            f"meta-game ({config.meta_solver}) value {value}"
+            + ("" if without is None else f" ({without:.3g} without the anchors)")
+            + f"; anchors hold {anchor_share:.0%} of the adversary mixture; strategies: "
+            f"{len(meta['commanders'])} commanders, {len(learned)} adversaries + "
+            f"{len(self.anchors)} anchors",
         )
         history = [self.meta(g) for g in range(generation + 1)]
-        run_plots(self.run_dir, self.table, commanders, adversaries, self.anchors, history)
+        run_plots(self.run_dir, self.table, history)
 
     def meta(self, generation: int) -> Meta:
         """The recorded `meta/gNNN.json` of `generation`."""
         return json.loads(self.paths.meta_path(generation).read_text())
 
-    # ------------------------------------------------------------------ exploitability
-    def exploitability(self, generation: int) -> None:
-        """Fresh best responses (fixed budget) against `generation`'s meta-strategies and
-        their payoff against each mixture member: `exploitability.json`."""
+    # ------------------------------------------------------------------ 4. exploitability
+    def update_exploitability(self, generation: int) -> None:
+        """Fresh best responses where `generation` has them, then the bounds of every
+        generation so far: `exploitability.csv`, `.png`, `.json`."""
         config = self.config
         meta = self.meta(generation)
-        if meta["value"] is None:
-            self._log("exploitability", "skipped: no learned adversary in the pools")
+        planned = {}
+        if fresh_generation(config, generation) and meta["value"] is not None:
+            planned = fresh_best_responses(config, self.paths, meta, generation)
+            for role, (job, _) in planned.items():
+                if not self.state.done(job.name):
+                    init = "warm-started" if job.inputs["init_from"] else "from scratch"
+                    self._log(
+                        generation,
+                        f"fresh {role} best response ({init}), "
+                        f"{config.exploitability_frames:,} frames, against this "
+                        "generation's mixture",
+                    )
+            self._run_and_record([job for job, _ in planned.values()])
+            evaluations = evaluation_jobs(config, self.paths, planned)
+            self._run_and_record([pjob for pairs in evaluations.values() for pjob, _ in pairs])
+        rows = self.exploitability_rows(generation)
+        if not rows:
             return
-        planned = fresh_best_responses(config, self.paths, meta, generation)
-        for role, (job, _) in planned.items():
-            if not self.state.done(job.name):
+        write_rows(self.run_dir, rows)
+        exploitability_plot(read_rows(self.run_dir / CSV_FILE), self.run_dir / "exploitability.png")
+        summary = report(config, rows, planned)
+        atomic_write_text(self.run_dir / REPORT_FILE, json.dumps(summary, indent=2) + "\n")
+        for row in rows:
+            if row.generation == generation and row.source not in ("bound",):
                 self._log(
-                    "exploitability",
-                    f"fresh {role} best response, {config.exploitability_frames:,} frames, "
-                    "against the final meta-strategy",
+                    generation,
+                    f"{row.role} answer {escape(row.best_response)} ({row.source}) gains "
+                    f"{row.gain:.3g} [{row.gain_ci_low:.3g}, {row.gain_ci_high:.3g}]",
                 )
-        self._run_and_record([job for job, _ in planned.values()])
-        evaluations = evaluation_jobs(config, self.paths, planned)
-        self._run_and_record([pjob for pairs in evaluations.values() for pjob, _ in pairs])
-        report = exploitability_report(config, meta, generation, planned, evaluations)
-        for role in evaluations:
+        bound = {r.role: r for r in rows if r.generation == generation and r.source == "bound"}
+        if "nash_conv" in bound:
+            total = bound["nash_conv"]
             self._log(
-                "exploitability",
-                f"{role} best response gains {report[role]['gain']:.3g} over the meta value "
-                f"(lower bound for {config.exploitability_frames:,} frames)",
+                generation,
+                f"exploitability lower bounds: commander {bound['commander'].gain:.3g}, "
+                f"adversary {bound['adversary'].gain:.3g}; NashConv >= {total.gain:.3g} "
+                f"[{total.gain_ci_low:.3g}, {total.gain_ci_high:.3g}] (95% bootstrap)",
             )
-        atomic_write_text(self.run_dir / REPORT_FILE, json.dumps(report, indent=2) + "\n")
+
+    def exploitability_rows(self, generation: int) -> list[Row]:
+        """`exploitability.csv` rows of generations 0..`generation` from the payoff table
+        and the fresh best responses' entries on disk."""
+        bank = EpisodeBank.from_table(self.table, self.paths)
+        rows: list[Row] = []
+        for g in range(generation + 1):
+            meta = self.meta(g)
+            fresh: dict[str, str] = {}
+            for role in ROLES:
+                name = fresh_name(role, g)
+                for opponent, weight in meta[f"{other_role(role)}_mixture"].items():
+                    pair = (name, opponent) if role == "commander" else (opponent, name)
+                    path = self.paths.entry_path(*pair, EXPLOITABILITY_JOBS)
+                    if weight > 0.0 and path.is_file():
+                        entry = jobs.read_entry(path)
+                        bank.add(
+                            pair,
+                            jobs.read_returns(path),
+                            entry.mean_return,
+                            entry.std_return,
+                            entry.episodes,
+                        )
+                        fresh[role] = name
+            rows += generation_rows(self.config, meta, self.table, bank, fresh)
+        return rows
 
     # ------------------------------------------------------------------ running jobs
     def _sequential(self, pending: Sequence[jobs.Job]) -> Iterator[tuple[jobs.Job, Path]]:

@@ -1,10 +1,18 @@
-"""The meta-game of a generation: pools, the solved restricted game, training targets, ratings.
+"""The meta-game of a generation: strategy sets, the solved game, training targets, ratings.
 
-The meta-game is the restricted game between the *learned* pools; the scripted anchors
-are mixed into a commander best response's opponents afterwards
-(`solvers.mixture_with_anchors`). Generation 0 has no learned adversary, so its value is
-undefined and only `value_vs_anchors` (the commander mixture against uniform anchors) is
-reported.
+Strategy sets are what the players face: the commander's are its pool's snapshots, the
+adversary's are the scripted anchors (`scripted:<name>`) *and* its pool's snapshots. The
+anchors come first, as the oldest strategies, so `latest` and `pfsp` (which read the
+newest strategy as the last one) still mean the newest snapshot.
+The meta-solver sees the whole `commanders x adversaries` table, so the adversary mixture
+may put weight on an anchor, and the game value counts them. `value_without_anchors` is
+the value of the game between the learned pools alone (None before a learned adversary
+exists; without anchors, generation 0 has no value at all).
+
+A commander best response trains against the adversary mixture with `anchor_weight`
+more spread uniformly over the anchors, an adversary
+best response against the commander mixture; `next_training_mixtures` records both
+exactly as the pool driver plays them.
 
 Ratings *(choice)*: one Bradley–Terry fit (`ratings.fit_bipartite`) over every payoff
 entry, anchors included, where the commander's win rate in an entry is the logistic of
@@ -20,10 +28,10 @@ from typing import Any
 import numpy as np
 
 from swarm_marl.selfplay.config import SelfPlayConfig
-from swarm_marl.selfplay.paths import ROLES, other_role, policy_name, pool_member
+from swarm_marl.selfplay.paths import ROLES, is_anchor, other_role, policy_name, pool_member
 from swarm_marl.selfplay.payoff import PayoffTable
 from swarm_marl.selfplay.ratings import fit_bipartite
-from swarm_marl.selfplay.solvers import mixture_with_anchors, solve, win_probabilities
+from swarm_marl.selfplay.solvers import MetaSolution, solve, win_probabilities
 
 Meta = dict[str, Any]
 """One generation's `meta/gNNN.json`."""
@@ -49,19 +57,41 @@ def pool_names(config: SelfPlayConfig, generation: int) -> dict[str, list[str]]:
     }
 
 
+def strategy_sets(
+    config: SelfPlayConfig, generation: int, anchors: list[str]
+) -> dict[str, list[str]]:
+    """Each role's strategies after `generation`: the pool, for the adversary after the anchors."""
+    names = pool_names(config, generation)
+    return {"commander": names["commander"], "adversary": [*anchors, *names["adversary"]]}
+
+
+def member_name(name: str) -> str:
+    """The pool-driver member of a payoff name (an anchor is its own spec)."""
+    return name if is_anchor(name) else pool_member(name)
+
+
 def training_mixture(
     role: str, meta: Meta | None, anchors: list[str], anchor_weight: float
 ) -> dict[str, float]:
     """Pool-folder weights (`gNNN.pt` or `scripted:<name>`) a `role` best response meets:
-    the other role's meta-strategy, with the anchors' share when the adversaries are met."""
+    the other role's meta-strategy; a commander's also `anchor_weight` over the anchors."""
     opponents = other_role(role)
-    learned = meta[f"{opponents}_mixture"] if meta is not None else {}
-    names = list(learned)
-    weights = np.array([learned[n] for n in names], dtype=np.float64)
-    met_anchors = anchors if opponents == "adversary" else []
-    mixed = mixture_with_anchors(weights, anchor_weight, len(met_anchors))
-    members = [pool_member(n) for n in names] + met_anchors
-    return {m: float(w) for m, w in zip(members, mixed, strict=True) if w > 0.0}
+    mixture = meta[f"{opponents}_mixture"] if meta is not None else {}
+    learned = {n: w for n, w in mixture.items() if not is_anchor(n)}
+    names = list(mixture)
+    weights = np.array([mixture[n] for n in names], dtype=np.float64)
+    if opponents == "adversary" and anchors:
+        extra = [a for a in anchors if a not in mixture]
+        names += extra
+        weights = np.concatenate([weights, np.zeros(len(extra))])
+        if not learned and weights.sum() == 0.0:
+            weights = np.ones(len(names))  # no meta-game yet: the anchors alike
+        floor = np.array([1.0 if is_anchor(n) else 0.0 for n in names])
+        weights = (1.0 - anchor_weight) * weights / weights.sum()
+        weights += anchor_weight * floor / floor.sum()
+    elif weights.size:
+        weights = weights / weights.sum()
+    return {member_name(n): float(w) for n, w in zip(names, weights, strict=True) if w > 0.0}
 
 
 def ratings_from_table(
@@ -87,28 +117,38 @@ def ratings_from_table(
     }
 
 
+def _solve(config: SelfPlayConfig, payoff: np.ndarray) -> MetaSolution:
+    return solve(
+        config.meta_solver,
+        payoff,
+        pfsp_weighting=config.pfsp_weighting,
+        win_scale=config.win_scale,
+        win_reference=config.win_reference,
+    )
+
+
 def solve_meta_game(
     config: SelfPlayConfig, table: PayoffTable, generation: int, anchors: list[str]
 ) -> Meta:
-    """`meta/gNNN.json` of `generation`: the restricted payoff between the pools, both
-    meta-strategies by `config.meta_solver`, the game value, ratings and the next
-    generation's training mixtures."""
-    names = pool_names(config, generation)
-    commanders, adversaries = names["commander"], names["adversary"]
-    vs_anchors = table.matrix(commanders, anchors)
+    """`meta/gNNN.json` of `generation`: the payoff between the strategy sets (anchors
+    included) with its 95% intervals, both meta-strategies by `config.meta_solver`, the
+    game value with and without the anchors, ratings and the next training mixtures."""
+    sets = strategy_sets(config, generation, anchors)
+    commanders, adversaries = sets["commander"], sets["adversary"]
+    learned = [name for name in adversaries if not is_anchor(name)]
+    payoff = table.matrix(commanders, adversaries)
+    value: float | None = None
+    without_anchors: float | None = None
     if adversaries:
-        payoff = table.matrix(commanders, adversaries)
-        solution = solve(
-            config.meta_solver,
-            payoff,
-            pfsp_weighting=config.pfsp_weighting,
-            win_scale=config.win_scale,
-            win_reference=config.win_reference,
-        )
+        solution = _solve(config, payoff)
         p, q, value = solution.commander, solution.adversary, float(solution.value)
-    else:  # generation 0: no learned adversary yet
-        payoff = np.zeros((len(commanders), 0))
-        p, q, value = np.full(len(commanders), 1.0 / len(commanders)), np.zeros(0), None
+    else:  # no anchors and no learned adversary yet: nothing to play against
+        p, q = np.full(len(commanders), 1.0 / len(commanders)), np.zeros(0)
+    if learned and anchors:
+        without_anchors = float(_solve(config, table.matrix(commanders, learned)).value)
+    elif learned:
+        without_anchors = value
+    anchor_columns = [adversaries.index(a) for a in anchors]
     meta: Meta = {
         "generation": generation,
         "meta_solver": config.meta_solver,
@@ -116,15 +156,20 @@ def solve_meta_game(
         "adversaries": adversaries,
         "anchors": anchors,
         "payoff": payoff.tolist(),
-        "payoff_vs_anchors": vs_anchors.tolist(),
+        "payoff_ci_low": table.matrix(commanders, adversaries, "ci_low").tolist(),
+        "payoff_ci_high": table.matrix(commanders, adversaries, "ci_high").tolist(),
+        "payoff_episodes": table.matrix(commanders, adversaries, "episodes").tolist(),
         "commander_mixture": dict(zip(commanders, p.tolist(), strict=True)),
         "adversary_mixture": dict(zip(adversaries, q.tolist(), strict=True)),
         "value": value,
-        "value_vs_anchors": float(p @ vs_anchors.mean(axis=1)) if anchors else None,
+        "value_without_anchors": without_anchors,
+        "value_vs_anchors": (
+            float(p @ payoff[:, anchor_columns].mean(axis=1)) if anchors else None
+        ),
         "ratings": ratings_from_table(
             table,
             commanders,
-            [*adversaries, *anchors],
+            adversaries,
             win_scale=config.win_scale,
             win_reference=config.win_reference,
         ),
@@ -137,9 +182,11 @@ def solve_meta_game(
 
 __all__ = [
     "Meta",
+    "member_name",
     "pool_generations",
     "pool_names",
     "ratings_from_table",
     "solve_meta_game",
+    "strategy_sets",
     "training_mixture",
 ]

@@ -2,10 +2,16 @@
 
 ``payoff.csv`` columns (returns from the commander's side)::
 
-    commander, adversary, episodes, mean_return, std_return, elimination_rate, leak_rate
+    commander, adversary, episodes, mean_return, std_return, ci_low, ci_high,
+    elimination_rate, leak_rate
 
 - ``std_return`` is the sample standard deviation of episode returns (``ddof=1``, 0 for
   one episode), as ``torch.std`` gives by default.
+- ``ci_low``, ``ci_high``: the 95% percentile bootstrap interval of the mean return, the
+  episodes resampled with replacement (`evaluation.intervals.mean_ci`, fixed seed, so
+  the same episodes give the same interval). An entry pooled from two evaluations
+  (:meth:`PayoffEntry.pooled`) and a table written before these columns existed get
+  the normal-approximation interval ``mean ± 1.96 std / sqrt(episodes)`` instead.
 - ``elimination_rate`` and ``leak_rate`` are means over episodes of the per-episode
   fraction of attackers eliminated / leaked (as ``evaluation.EpisodeFigures.summary``).
 
@@ -36,10 +42,20 @@ from typing import Literal
 import numpy as np
 
 from swarm_marl.core.sides import SIDES
+from swarm_marl.evaluation.intervals import mean_ci
 from swarm_marl.files import atomic_write_bytes
 
 FILENAME = "payoff.csv"
-MATRIX_FIELDS = ("episodes", "mean_return", "std_return", "elimination_rate", "leak_rate")
+MATRIX_FIELDS = (
+    "episodes",
+    "mean_return",
+    "std_return",
+    "ci_low",
+    "ci_high",
+    "elimination_rate",
+    "leak_rate",
+)
+_NORMAL_95 = 1.959963984540054  # two-sided 95% quantile of the standard normal
 
 OnDuplicate = Literal["error", "merge", "replace"]
 Pair = tuple[str, str]  # (commander, adversary)
@@ -58,6 +74,8 @@ class PayoffEntry:
     episodes: int
     mean_return: float
     std_return: float
+    ci_low: float
+    ci_high: float
     elimination_rate: float
     leak_rate: float
 
@@ -76,13 +94,22 @@ class PayoffEntry:
         if int(self.episodes) != self.episodes or self.episodes < 1:
             raise ValueError(f"episodes must be a positive integer, got {self.episodes!r}")
         object.__setattr__(self, "episodes", int(self.episodes))
-        for name in ("mean_return", "std_return", "elimination_rate", "leak_rate"):
+        for name in ("mean_return", "std_return", "ci_low", "ci_high"):
+            value = float(getattr(self, name))
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be finite, got {value!r}")
+            object.__setattr__(self, name, value)
+        for name in ("elimination_rate", "leak_rate"):
             value = float(getattr(self, name))
             if not math.isfinite(value):
                 raise ValueError(f"{name} must be finite, got {value!r}")
             object.__setattr__(self, name, value)
         if self.std_return < 0.0:
             raise ValueError(f"std_return must be non-negative, got {self.std_return!r}")
+        if self.ci_low > self.ci_high:
+            raise ValueError(
+                f"ci_low must not exceed ci_high, got [{self.ci_low!r}, {self.ci_high!r}]"
+            )
         for name in ("elimination_rate", "leak_rate"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
@@ -109,15 +136,53 @@ class PayoffEntry:
                 f"need one return, elimination rate and leak rate per episode, got "
                 f"{values.size}, {eliminated.size}, {leaked.size}"
             )
+        mean, low, high = mean_ci(values)
         return cls(
             commander=commander,
             adversary=adversary,
             episodes=values.size,
-            mean_return=float(values.mean()),
+            mean_return=mean,
             std_return=float(values.std(ddof=1)) if values.size > 1 else 0.0,
+            ci_low=low,
+            ci_high=high,
             elimination_rate=float(eliminated.mean()),
             leak_rate=float(leaked.mean()),
         )
+
+    @classmethod
+    def with_normal_interval(
+        cls,
+        commander: str,
+        adversary: str,
+        episodes: int,
+        mean_return: float,
+        std_return: float,
+        elimination_rate: float,
+        leak_rate: float,
+    ) -> PayoffEntry:
+        """An entry from summary figures only: ``mean ± 1.96 std / sqrt(episodes)``."""
+        half = _NORMAL_95 * float(std_return) / math.sqrt(max(int(episodes), 1))
+        return cls(
+            commander,
+            adversary,
+            episodes,
+            mean_return,
+            std_return,
+            float(mean_return) - half,
+            float(mean_return) + half,
+            elimination_rate,
+            leak_rate,
+        )
+
+    @classmethod
+    def from_dict(cls, data: dict[str, object]) -> PayoffEntry:
+        """An entry from its JSON fields (extra keys ignored; without an interval, the
+        normal approximation, as in a job file written before intervals existed)."""
+        known = {name: data[name] for name in COLUMNS if name in data}
+        if "ci_low" not in known or "ci_high" not in known:
+            legacy = {k: v for k, v in known.items() if k not in ("ci_low", "ci_high")}
+            return cls.with_normal_interval(**legacy)  # type: ignore[arg-type]
+        return cls(**known)  # type: ignore[arg-type]
 
     def pooled(self, other: PayoffEntry) -> PayoffEntry:
         """This entry and ``other`` (same pair, disjoint episodes) as one evaluation."""
@@ -133,7 +198,7 @@ class PayoffEntry:
             + n1 * (self.mean_return - mean) ** 2
             + n2 * (other.mean_return - mean) ** 2
         )
-        return PayoffEntry(
+        return PayoffEntry.with_normal_interval(
             commander=self.commander,
             adversary=self.adversary,
             episodes=total,
@@ -153,16 +218,25 @@ class PayoffEntry:
         ]
 
     @classmethod
-    def from_row(cls, row: Sequence[str]) -> PayoffEntry:
-        if len(row) != len(COLUMNS):
-            raise ValueError(f"expected {len(COLUMNS)} fields, got {len(row)}")
-        commander, adversary, episodes, *numbers = row
-        if not episodes.isdigit():
-            raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-        return cls(commander, adversary, int(episodes), *(float(value) for value in numbers))
+    def from_row(cls, row: Sequence[str], columns: Sequence[str] | None = None) -> PayoffEntry:
+        """An entry from one CSV row under `columns` (default: :data:`COLUMNS`; the
+        header without the interval, :data:`LEGACY_COLUMNS`, is read too)."""
+        columns = tuple(columns or COLUMNS)
+        if len(row) != len(columns):
+            raise ValueError(f"expected {len(columns)} fields, got {len(row)}")
+        values = dict(zip(columns, row, strict=True))
+        if not values["episodes"].isdigit():
+            raise ValueError(f"episodes must be a positive integer, got {values['episodes']!r}")
+        data: dict[str, object] = {
+            name: (text if name in SIDES else int(text) if name == "episodes" else float(text))
+            for name, text in values.items()
+        }
+        return cls.from_dict(data)
 
 
 COLUMNS = tuple(field.name for field in fields(PayoffEntry))  # the CSV header, in order
+LEGACY_COLUMNS = tuple(name for name in COLUMNS if name not in ("ci_low", "ci_high"))
+"""The header of tables written before the interval columns (still read)."""
 
 
 def _to_csv(entries: Iterable[PayoffEntry]) -> str:
@@ -207,10 +281,10 @@ class PayoffTable:
         lines = text.splitlines(keepends=True)
         if not lines:
             return table
-        header = next(csv.reader([lines[0]]), [])
-        if tuple(header) != COLUMNS:
+        header = tuple(next(csv.reader([lines[0]]), []))
+        if header not in (COLUMNS, LEGACY_COLUMNS):
             raise PayoffTableError(
-                f"{table.path}: header {header} is not the payoff header {list(COLUMNS)}"
+                f"{table.path}: header {list(header)} is not the payoff header {list(COLUMNS)}"
             )
         last = len(lines)
         for number, line in enumerate(lines[1:], start=2):
@@ -221,7 +295,7 @@ class PayoffTable:
                 continue
             else:
                 try:
-                    entry = PayoffEntry.from_row(next(csv.reader([line])))
+                    entry = PayoffEntry.from_row(next(csv.reader([line])), header)
                 except (ValueError, csv.Error) as exc:
                     if number != last:
                         raise PayoffTableError(f"{table.path}, line {number}: {exc}") from None

@@ -1,7 +1,10 @@
-"""Self-play figures: payoff heatmap, Nash mixtures and ratings over generations.
+"""Self-play figures: payoff heatmap, mixtures, ratings and exploitability over generations.
 
-`run_plots` draws all three for a self-play run folder (`payoff.png`, `nash.png`,
-`ratings.png`) from its payoff table and the `meta/gNNN.json` records so far.
+`run_plots` draws them for a self-play run folder from its payoff table and the
+`meta/gNNN.json` records so far: `payoff.png`, `nash.png` (each role's meta-strategy over
+its whole strategy set, anchors included), `training.png` (the mixture each generation's
+best responses trained against, as the pool driver played it) and `ratings.png`;
+`exploitability_plot` draws `exploitability.png` from `exploitability.csv`.
 
 Figures are drawn on a private ``Figure`` with the Agg canvas (no pyplot state, safe in
 worker processes) and written atomically as PNG.
@@ -15,6 +18,7 @@ show up; a policy absent from a generation has weight 0 (Nash) or no point (rati
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -146,10 +150,17 @@ def payoff_heatmap(
     return _save(figure, out_path)
 
 
-def nash_plot(history: History, out_path: str | Path, *, title: str | None = None) -> Path:
-    """Meta-strategy mixture per role, one stacked bar per generation (one panel per role).
+def nash_plot(
+    history: History,
+    out_path: str | Path,
+    *,
+    title: str | None = None,
+    label: str = "{role} mixture",
+) -> Path:
+    """Mixtures per role (or any key), one stacked bar per generation (one panel per key).
 
-    Bars, not areas: a mixture exists only at the generations where it was solved."""
+    Bars, not areas: a mixture exists only at the generations where it was solved.
+    `label` formats each panel's axis label."""
     series = _series(history)
     figure = Figure(figsize=(7.0, 2.6 * len(series)), layout="constrained")
     panels = figure.subplots(len(series), 1, sharex=True, squeeze=False)[:, 0]
@@ -162,12 +173,12 @@ def nash_plot(history: History, out_path: str | Path, *, title: str | None = Non
             bottom += column
         axes.set_ylim(0.0, 1.0)
         axes.set_xlim(generations[0] - 0.5, max(generations[-1], 1) + 0.5)
-        axes.set_ylabel(f"{role} mixture")
+        axes.set_ylabel(label.format(role=role), fontsize=8)
         if 0 < len(names) <= LEGEND_MAX_ENTRIES:
             axes.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=7, frameon=False)
     panels[-1].set_xlabel("generation")
     panels[-1].xaxis.set_major_locator(MaxNLocator(integer=True))
-    panels[0].set_title(title or "meta-strategy (opponent mixture) per generation")
+    panels[0].set_title(title or "meta-strategy per generation (anchors included)")
     return _save(figure, out_path)
 
 
@@ -190,17 +201,92 @@ def ratings_plot(history: History, out_path: str | Path, *, title: str | None = 
     return _save(figure, out_path)
 
 
-def run_plots(
-    folder: str | Path,
-    table: PayoffTable,
-    commanders: Sequence[str],
-    adversaries: Sequence[str],
-    anchors: Sequence[str],
-    history: Sequence[Mapping],
-) -> None:
-    """A self-play run's figures: the payoff heatmap of the pools (anchors beside the
-    learned adversaries), and mixtures and ratings over `history` (the meta records)."""
+def exploitability_plot(
+    rows: Sequence[Mapping[str, str]], out_path: str | Path, *, title: str | None = None
+) -> Path:
+    """Exploitability lower bounds per generation with their 95% intervals: one line per
+    role and NashConv (`source == "bound"` rows of `exploitability.csv`), and the fresh
+    best responses' gains as markers."""
+    figure = Figure(figsize=(7.0, 3.6), layout="constrained")
+    axes = figure.add_subplot()
+    styles = {"commander": "tab:blue", "adversary": "tab:red", "nash_conv": "black"}
+    for role, colour in styles.items():
+        bound = [r for r in rows if r["role"] == role and r["source"] == "bound"]
+        if not bound:
+            continue
+        generations = np.array([int(r["generation"]) for r in bound])
+        gain = np.array([float(r["gain"]) for r in bound])
+        low = np.array([float(r["gain_ci_low"]) for r in bound])
+        high = np.array([float(r["gain_ci_high"]) for r in bound])
+        name = "NashConv" if role == "nash_conv" else f"{role} bound"
+        axes.plot(generations, gain, marker="o", color=colour, label=name, linewidth=1.5)
+        axes.fill_between(generations, low, high, color=colour, alpha=0.15, linewidth=0)
+        fresh = [r for r in rows if r["role"] == role and r["source"] == "fresh"]
+        if fresh:
+            axes.errorbar(
+                [int(r["generation"]) for r in fresh],
+                [float(r["gain"]) for r in fresh],
+                yerr=[
+                    [float(r["gain"]) - float(r["gain_ci_low"]) for r in fresh],
+                    [float(r["gain_ci_high"]) - float(r["gain"]) for r in fresh],
+                ],
+                fmt="x",
+                color=colour,
+                capsize=3,
+                label=f"{role} fresh best response ({fresh[0]['frames']} frames)",
+            )
+    axes.axhline(0.0, color="0.6", linewidth=0.8)
+    axes.set_xlabel("generation")
+    axes.set_ylabel("gain over the meta value (return)")
+    axes.xaxis.set_major_locator(MaxNLocator(integer=True))
+    axes.legend(fontsize=7, frameon=False)
+    axes.set_title(title or "exploitability lower bounds (95% bootstrap intervals)")
+    return _save(figure, out_path)
+
+
+def _payoff_names(mixture: Mapping[str, float], role: str) -> dict[str, float]:
+    """Pool-driver members (`g001.pt`, `scripted:x`) back to payoff names."""
+    return {
+        (name if name.startswith("scripted:") else f"{role}/{name.removesuffix('.pt')}"): w
+        for name, w in mixture.items()
+    }
+
+
+def trained_against(folder: str | Path, generations: int) -> list[dict[str, dict[str, float]]]:
+    """Per generation, the opponent mixture each role's best response trained against
+    (payoff names), read from the pool snapshots' metadata (`pool/<role>/gNNN.json`)."""
+    records: list[dict[str, dict[str, float]]] = []
+    for generation in range(generations):
+        record = {}
+        for role in SIDES:
+            info = Path(folder) / "pool" / role / f"g{generation:03d}.json"
+            if info.is_file():
+                mixture = json.loads(info.read_text()).get("opponent_mixture")
+                if mixture:
+                    opponents = "adversary" if role == "commander" else "commander"
+                    record[f"{role} best response"] = _payoff_names(mixture, opponents)
+        records.append(record)
+    return records
+
+
+def run_plots(folder: str | Path, table: PayoffTable, history: Sequence[Mapping]) -> None:
+    """A self-play run's figures from its meta records `history` (oldest first): the
+    payoff heatmap of the last generation's strategy sets (anchors after a divider),
+    meta-strategies, training mixtures and ratings per generation."""
     folder = Path(folder)
-    payoff_heatmap(table, commanders, adversaries, folder / "payoff.png", adversary_anchors=anchors)
+    last = history[-1]
+    anchors = list(last.get("anchors", []))
+    learned = [name for name in last["adversaries"] if name not in anchors]
+    payoff_heatmap(
+        table, last["commanders"], learned, folder / "payoff.png", adversary_anchors=anchors
+    )
     nash_plot([{r: m[f"{r}_mixture"] for r in SIDES} for m in history], folder / "nash.png")
+    trained = trained_against(folder, len(history))
+    if any(trained):
+        nash_plot(
+            trained,
+            folder / "training.png",
+            title="opponents each generation's best responses trained against",
+            label="{role}:\nopponents",
+        )
     ratings_plot([m["ratings"] for m in history], folder / "ratings.png")

@@ -99,6 +99,9 @@ def test_a_run_writes_every_artifact(smoke):
         "meta/g000.json",
         "meta/g001.json",
         "exploitability.json",
+        "exploitability.csv",
+        "exploitability.png",
+        "training.png",
         "pool/commander/g000.pt",
         "pool/commander/g000.json",
         "pool/commander/g001.pt",
@@ -133,21 +136,44 @@ def test_a_run_writes_every_artifact(smoke):
 
     meta = json.loads((run / "meta/g001.json").read_text())
     assert meta["commanders"] == ["commander/g000", "commander/g001"]
-    assert meta["adversaries"] == ["adversary/g001"]
+    # The anchors are adversary strategies of the meta-game, first (the oldest).
+    assert meta["adversaries"] == ["scripted:direct", "scripted:spread", "adversary/g001"]
+    assert meta["anchors"] == ["scripted:direct", "scripted:spread"]
     assert sum(meta["commander_mixture"].values()) == pytest.approx(1.0)
+    assert sum(meta["adversary_mixture"].values()) == pytest.approx(1.0)
     assert meta["value"] is not None and set(meta["ratings"]) == {"commander", "adversary"}
-    assert json.loads((run / "meta/g000.json").read_text())["value"] is None
+    assert meta["value_without_anchors"] is not None
+    lows, highs = meta["payoff_ci_low"], meta["payoff_ci_high"]
+    for row, low_row, high_row in zip(meta["payoff"], lows, highs, strict=True):
+        for value, low, high in zip(row, low_row, high_row, strict=True):
+            assert low <= value <= high
+    first = json.loads((run / "meta/g000.json").read_text())
+    # Generation 0 has a value: the initial commander against the anchors' mixture.
+    assert first["value"] is not None and first["value_without_anchors"] is None
 
-    # The gen-1 commander trained against the anchors only (no learned adversary yet).
+    # The gen-1 commander trained against generation 0's adversary mixture (anchors only),
+    # with anchor_weight spread over the anchors on top; recorded as it was played.
     info = json.loads((run / "pool/commander/g001.json").read_text())
-    assert info["opponent_mixture"] == {"scripted:direct": 0.5, "scripted:spread": 0.5}
+    assert info["opponent_mixture"] == first["next_training_mixtures"]["commander"]
+    assert set(info["opponent_mixture"]) <= {"scripted:direct", "scripted:spread"}
+    assert sum(info["opponent_mixture"].values()) == pytest.approx(1.0)
+    assert min(info["opponent_mixture"].values()) >= 0.3 / 2 - 1e-12
     assert info["generation"] == 1 and info["frames"] >= 128 and len(info["sha256"]) == 64
     adversary = json.loads((run / "pool/adversary/g001.json").read_text())
     assert adversary["opponent_mixture"] == {"g000.pt": 1.0}
 
     report = json.loads((run / "exploitability.json").read_text())
-    assert report["frames"] == 64
-    assert report["commander"]["exploitability_lower_bound"] >= 0.0
+    assert report["frames"] == 64 and report["generation"] == 1
+    for role in ("commander", "adversary"):
+        bound = report[role]
+        assert bound["exploitability_lower_bound"] >= 0.0
+        low, high = bound["interval"]
+        assert 0.0 <= low <= bound["exploitability_lower_bound"] <= high
+        assert "fresh" in bound and "table" in bound
+    rows = (run / "exploitability.csv").read_text().splitlines()
+    # generations 0 and 1: per role table (+ fresh at the last) and bound, and NashConv
+    assert rows[0].startswith("generation,role,source,best_response")
+    assert sum(",nash_conv,bound," in line for line in rows) == 2
 
 
 def test_a_payoff_entry_recomputed_from_the_snapshots_is_identical(smoke):
@@ -240,6 +266,8 @@ def test_resume_after_ctrl_c_between_jobs_recomputes_nothing(smoke, tmp_path, mo
     ]
     assert len(payoffs) == 3 * 4 - 2 * 3 and len(PayoffTable.load(run)) == 12
     assert json.loads((run / "meta/g002.json").read_text())["adversaries"] == [
+        "scripted:direct",
+        "scripted:spread",
         "adversary/g001",
         "adversary/g002",
     ]
@@ -342,7 +370,11 @@ def test_alternate_schedule_with_warm_started_best_responses(tmp_path):
     info = json.loads((run / "pool/commander/g002.json").read_text())
     # Continued the generation-0 commander: its frames plus this generation's budget.
     assert info["parent"] == "commander/g000" and info["frames"] == 2 * 128
-    assert info["opponent_mixture"] == {"g001.pt": 0.7, "scripted:direct": 0.3}
+    # PFSP over the whole strategy set (the anchor too), plus the anchor's share.
+    previous = json.loads((run / "meta/g001.json").read_text())
+    assert info["opponent_mixture"] == previous["next_training_mixtures"]["commander"]
+    assert set(info["opponent_mixture"]) == {"g001.pt", "scripted:direct"}
+    assert info["opponent_mixture"]["scripted:direct"] >= 0.3
     meta = json.loads((run / "meta/g002.json").read_text())
     assert meta["meta_solver"] == "pfsp" and len(meta["commander_mixture"]) == 2
 
