@@ -24,7 +24,9 @@ meta_solver: nash
 anchors: [direct, spread]
 anchor_weight: 0.3
 scenario: paper_s1
-scenario_overrides: [commander.spawn.0.count=20, adversary.spawn.0.count=10]
+# reward.exited=1.0: an attacker driven off the map counts as repelled (under the paper's
+# reward fleeing is free, and learned attackers find it first).
+scenario_overrides: [commander.spawn.0.count=20, adversary.spawn.0.count=10, reward.exited=1.0]
 payoff_episodes: 4
 eval_seed: 12345
 seed: 0

@@ -98,11 +98,12 @@ from swarm_marl.selfplay.paths import (
     policy_name,
 )
 from swarm_marl.selfplay.payoff import PayoffTable, in_plan_order
-from swarm_marl.selfplay.plan import best_response_job, payoff_job
+from swarm_marl.selfplay.plan import best_response_job, best_response_run_config, payoff_job
 from swarm_marl.selfplay.plots import exploitability_plot, run_plots
 from swarm_marl.selfplay.pool import load_initial_commander, snapshot_best_response
 from swarm_marl.selfplay.ray_jobs import RayJobMap
 from swarm_marl.selfplay.state import STATE_FILE, RunState, check_resume, write_header
+from swarm_marl.train.config import RunConfig, free_exit_warning
 
 
 class SelfPlayRun:
@@ -146,6 +147,7 @@ class SelfPlayRun:
         write_header(self.run_dir, config)
         if not self.state.path.is_file():  # from now on the folder is resumable
             self.state.save()
+        self._warn_free_exits()
         try:
             for generation in range(config.generations):
                 self.iteration(generation)
@@ -157,6 +159,16 @@ class SelfPlayRun:
             return 130
         self._log(config.generations - 1, f"done; run folder {escape(str(self.run_dir))}")
         return 0
+
+    def _warn_free_exits(self) -> None:
+        """One line when the run trains attackers for whom leaving the map is free."""
+        config = self.config
+        if not any("adversary" in config.roles(g) for g in range(config.generations)):
+            return
+        run_config = best_response_run_config(config, self.paths, "adversary", config.seed, 1)
+        message = free_exit_warning(RunConfig.model_validate(run_config))
+        if message:
+            self.console.print(f"[yellow]{escape(message)}[/yellow]")
 
     def iteration(self, generation: int) -> None:
         """One PSRO iteration: best responses, the payoff table, the meta-game, then the

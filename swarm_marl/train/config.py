@@ -16,6 +16,7 @@ from swarm_marl.cluster import RayConfig
 from swarm_marl.config.loading import (
     ConfigError,
     apply_overrides,
+    load_scenario,
     not_found_message,
     read_yaml,
     validate_config,
@@ -352,6 +353,36 @@ def load_saved_run_config(run_dir: str | Path, overrides: list[str] | tuple = ()
         raise ConfigError(f"{run_dir}: no config.yaml there (not a run folder)")
     data = apply_overrides(read_yaml(path), _expand_shortcuts(overrides), RunConfig)
     return validate_config(RunConfig, data, str(path))
+
+
+def free_exit_warning(config: RunConfig) -> str | None:
+    """One line when a learned attacker would find fleeing free, else None.
+
+    A zero-sum attacker's reward is the commander's, negated; with `reward.exited` at 0
+    (the paper's reward) an attacker that leaves the map costs its side nothing, and
+    learned attackers find that first. Attackers with their own weights
+    (`adversary_reward.mode: weights`) are checked on `adversary_reward.exited`.
+    """
+    if config.side != "adversary":
+        return None
+    free = []
+    for stage in config.curriculum.stages:
+        for name in stage.scenarios:
+            scenario = load_scenario(name, stage.overrides.get(name, []))
+            own = scenario.adversary_reward.mode == "weights"
+            weight = scenario.adversary_reward.exited if own else -scenario.reward.exited
+            if weight >= 0.0:
+                key = "adversary_reward.exited" if own else "reward.exited"
+                free.append((stage.name, name, key))
+    if not free:
+        return None
+    stage, name, key = free[0]
+    suggestion = "1.0 counts an exit as repelled" if key == "reward.exited" else "-1.0"
+    return (
+        f"warning: {key} leaves fleeing free for the learned attacker in {name} (stage "
+        f"{stage}): an attacker that leaves the map costs its side nothing; set {key} "
+        f"({suggestion})"
+    )
 
 
 def load_run_config(

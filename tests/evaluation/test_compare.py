@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+import torch
 
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import (
@@ -42,3 +43,13 @@ def test_groups_and_payload(comparison):
     payload = comparison.payload()
     assert (payload["scenario"], payload["episodes"], payload["seed"]) == ("paper_easy", 3, 7)
     assert all(v is None or v == v for r in payload["results"].values() for v in r.values())
+
+
+def test_returns_add_up_in_float64():
+    """Per-step float32 rewards summed in float64: rewards that cancel leave an exact 0
+    (a float32 sum left 3e-7, which a meta-solver read as a preference)."""
+    engine = SwarmEngagement("paper_easy", num_envs=2, seed=7, overrides=SMALL)
+    figures = play_episodes(engine, COMMANDERS["heuristic"](seed=0))
+    assert figures.returns.dtype == torch.float64
+    assert figures.adversary_returns is not None
+    assert figures.adversary_returns.dtype == torch.float64

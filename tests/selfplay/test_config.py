@@ -82,7 +82,8 @@ def test_missing_references_and_wrong_files_are_clear(tmp_path):
         yaml.safe_dump(load_selfplay_config("selfplay_smoke").model_dump())
     )
     with pytest.raises(
-        ConfigError, match=r"only generations, exploitability_frames, executor, ray\.\* may change"
+        ConfigError,
+        match=r"only generations, exploitability_frames, .*, executor, ray\.\* may change",
     ):
         load_saved_selfplay_config(folder, ["meta_solver=uniform"])
     assert load_saved_selfplay_config(folder, ["generations=5"]).generations == 5

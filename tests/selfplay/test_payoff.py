@@ -14,7 +14,7 @@ from swarm_marl.selfplay.payoff import COLUMNS, PayoffEntry, PayoffTable, Payoff
 
 
 def entry(commander: str, adversary: str, mean: float = 1.0, episodes: int = 8) -> PayoffEntry:
-    return PayoffEntry(commander, adversary, episodes, mean, 0.5, 0.75, 0.125)
+    return PayoffEntry.with_normal_interval(commander, adversary, episodes, mean, 0.5, 0.75, 0.125)
 
 
 def test_columns_are_the_documented_header() -> None:
@@ -24,9 +24,36 @@ def test_columns_are_the_documented_header() -> None:
         "episodes",
         "mean_return",
         "std_return",
+        "ci_low",
+        "ci_high",
         "elimination_rate",
         "leak_rate",
     )
+
+
+def test_an_entry_from_episodes_carries_the_bootstrap_interval_of_its_mean() -> None:
+    returns = np.array([0.0, 1.0, 4.0, -2.0, 3.5, 0.25, 7.0, -1.0])
+    made = PayoffEntry.from_episodes("c", "a", returns, np.full(8, 0.5), np.zeros(8))
+    # independently: 2,000 percentile-bootstrap means of the resampled episodes
+    rng = np.random.default_rng(0)
+    draws = returns[rng.integers(0, 8, size=(2_000, 1, 1, 8))].mean(axis=-1).reshape(-1)
+    low, high = np.quantile(draws, [0.025, 0.975])
+    assert made.ci_low == pytest.approx(low, abs=1e-12)
+    assert made.ci_high == pytest.approx(high, abs=1e-12)
+    assert made.ci_low < made.mean_return < made.ci_high
+    assert made.std_return == pytest.approx(returns.std(ddof=1))
+
+
+def test_a_table_without_the_interval_columns_still_loads(tmp_path: Path) -> None:
+    (tmp_path / "payoff.csv").write_text(
+        "commander,adversary,episodes,mean_return,std_return,elimination_rate,leak_rate\n"
+        "c,a,16,2.0,4.0,0.5,0.25\n"
+    )
+    loaded = PayoffTable.load(tmp_path).get("c", "a")
+    assert loaded is not None and loaded.episodes == 16
+    # the normal approximation: mean ± 1.96 · 4 / sqrt(16)
+    assert loaded.ci_low == pytest.approx(2.0 - 1.959963984540054)
+    assert loaded.ci_high == pytest.approx(2.0 + 1.959963984540054)
 
 
 def test_round_trip_is_exact(tmp_path: Path) -> None:
@@ -166,8 +193,18 @@ def test_failed_write_keeps_old_file_and_memory(
         ({"leak_rate": 1.5}, "leak_rate"),
         ({"mean_return": float("nan")}, "mean_return"),
         ({"commander": "two\nlines"}, "commander"),
+        ({"ci_low": 1.0, "ci_high": -1.0}, "ci_low must not exceed ci_high"),
+        ({"ci_high": float("inf")}, "ci_high"),
     ],
-    ids=["no-episodes", "negative-std", "rate-above-one", "nan-return", "newline-name"],
+    ids=[
+        "no-episodes",
+        "negative-std",
+        "rate-above-one",
+        "nan-return",
+        "newline-name",
+        "crossed-interval",
+        "infinite-interval",
+    ],
 )
 def test_invalid_entries_are_rejected(fields: dict[str, object], message: str) -> None:
     values: dict[str, object] = {
@@ -176,6 +213,8 @@ def test_invalid_entries_are_rejected(fields: dict[str, object], message: str) -
         "episodes": 4,
         "mean_return": 0.0,
         "std_return": 0.0,
+        "ci_low": 0.0,
+        "ci_high": 0.0,
         "elimination_rate": 0.5,
         "leak_rate": 0.5,
         **fields,

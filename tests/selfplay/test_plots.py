@@ -22,7 +22,9 @@ def assert_png(path: Path) -> None:
 def filled_table(folder: Path, commanders: list[str], adversaries: list[str]) -> PayoffTable:
     rng = np.random.default_rng(0)
     entries = [
-        PayoffEntry(commander, adversary, 4, float(rng.normal()), 0.3, 0.5, 0.1)
+        PayoffEntry.with_normal_interval(
+            commander, adversary, 4, float(rng.normal()), 0.3, 0.5, 0.1
+        )
         for commander in commanders
         for adversary in adversaries
         if (commander, adversary) != (commanders[0], adversaries[-1])  # one pair missing
