@@ -36,7 +36,13 @@ from swarm_marl.evaluation.tables import (
 from swarm_marl.paths import available_names
 from swarm_marl.selfplay.config import load_saved_selfplay_config, load_selfplay_config
 from swarm_marl.selfplay.loop import run_selfplay
-from swarm_marl.selfplay.tournament import gather_entrants, run_tournament
+from swarm_marl.selfplay.tournament import (
+    gather_entrants,
+    output_files,
+    ratings_table,
+    resolve_settings,
+    run_tournament,
+)
 from swarm_marl.sides.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
 from swarm_marl.train import load_run_config, train
 from swarm_marl.train.config import (
@@ -310,8 +316,16 @@ def _tournament(args: argparse.Namespace) -> int:
         scripted = list(available_strategies())
     else:
         scripted = [name.strip() for name in args.scripted.split(",") if name.strip()]
+    settings = resolve_settings(
+        args.policies,
+        scenario=args.scenario,
+        overrides=args.set,
+        episodes=args.episodes,
+        seed=args.seed,
+    )
     entrants = gather_entrants(args.policies, scripted)
     out = Path(args.out)
+    console.print(escape(settings.describe()), soft_wrap=True)
 
     def report(entry) -> None:
         console.print(
@@ -324,16 +338,19 @@ def _tournament(args: argparse.Namespace) -> int:
     table = run_tournament(
         entrants,
         out,
-        scenario=args.scenario,
-        overrides=args.set,
-        episodes=args.episodes,
-        seed=args.seed,
+        scenario=settings.scenario,
+        overrides=[*settings.overrides, *settings.execution],
+        episodes=settings.episodes,
+        seed=settings.seed,
         on_entry=report,
     )
-    console.print(
-        f"{len(table)} pairings in {time.perf_counter() - start:.1f} s; "
-        f"{escape(str(out / 'payoff.csv'))}, {escape(str(out / 'payoff.png'))}"
-    )
+    ratings = json.loads((out / "ratings.json").read_text())
+    console.print(_table(ratings_table(ratings, table)))
+    console.print(f"{len(table)} pairings in {time.perf_counter() - start:.1f} s; files written:")
+    files = output_files(out)
+    width = max(len(path) for path, _ in files)
+    for path, meaning in files:
+        console.print(f"  {escape(path.ljust(width))}  {escape(meaning)}", soft_wrap=True)
     return 0
 
 

@@ -224,7 +224,22 @@ def build_parser() -> argparse.ArgumentParser:
     selfplay.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
 
     tournament = sub.add_parser(
-        "tournament", help="round-robin payoff table between commanders and attackers"
+        "tournament",
+        help="round-robin payoff table between commanders and attackers",
+        description=(
+            "Play every commander against every adversary. A self-play run folder among "
+            "the entrants supplies its scenario, scenario_overrides, payoff_episodes and "
+            "eval_seed (its config.yaml), so the pairings repeat its payoff.csv; flags "
+            "override them. Prints the settings used, a Bradley–Terry rating table and "
+            "the files written."
+        ),
+        epilog=(
+            "files written into --out: payoff.csv (one row per pairing), payoff.png "
+            "(heatmap), ratings.json (Bradley–Terry ratings, Elo scale, with 95% Laplace "
+            "intervals), entrants.json (name -> side and spec), settings.json (the "
+            "settings played; a rerun with others is refused), jobs/ (one JSON per "
+            "pairing). A rerun into the same --out plays only missing pairings."
+        ),
     )
     tournament.add_argument(
         "policies",
@@ -238,9 +253,30 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="all|NAME,...",
         help="scripted attackers to include (all, or a comma-separated list)",
     )
-    tournament.add_argument("--episodes", type=positive_int, default=32)
-    tournament.add_argument("--seed", type=seed_int, default=12_345)
-    tournament.add_argument("--scenario", default="paper_s1")
-    _overrides(tournament)
-    tournament.add_argument("--out", default="tournament", help="output folder")
+    tournament.add_argument(
+        "--episodes",
+        type=positive_int,
+        default=None,
+        help="episodes per pairing (default: the self-play runs' payoff_episodes, else 32)",
+    )
+    tournament.add_argument(
+        "--seed",
+        type=seed_int,
+        default=None,
+        help="evaluation seed (default: the self-play runs' eval_seed, else 12345)",
+    )
+    tournament.add_argument(
+        "--scenario",
+        default=None,
+        help="scenario name or YAML path; replaces the runs' scenario and their "
+        "scenario_overrides (default: the self-play runs' scenario, else paper_s1)",
+    )
+    _overrides(
+        tournament,
+        "scenario override, applied after the runs' scenario_overrides (the same key: "
+        "this wins); executor=ray and ray.*=... choose where the pairings run",
+    )
+    tournament.add_argument(
+        "--out", default="tournament", help="output folder (default: tournament)"
+    )
     return parser

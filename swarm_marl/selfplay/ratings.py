@@ -12,12 +12,26 @@ per player its pull is a few Elo points.
 
 Commanders only ever play adversaries; :func:`fit_bipartite` rates both sides in one fit,
 so a commander's and an adversary's ratings are directly comparable.
+
+Intervals *(choice)*: :func:`bradley_terry_posterior` and :func:`bipartite_posterior` add
+a Laplace approximation of the posterior: the covariance of the strengths is the inverse
+of the negative Hessian of the log-posterior at its maximum (prior included), carried
+through the gauge (mean-zero or anchored) to the ratings. A rating's interval is
+``rating ± z * standard_error`` with ``z`` the normal quantile of the level (1.96 for
+95%). It is the interval of the model: each game an independent win or loss at the
+fitted odds. With a few games per player the posterior is skewed and the interval only
+roughly right; with tens of games per pairing its coverage is close to nominal
+(tests/selfplay/test_ratings.py checks it on simulated games of known strengths).
+Mean-zero ratings are relative to the field, so their intervals are too; an anchored
+player's rating is fixed and its interval has zero width.
 """
 
 from __future__ import annotations
 
 import warnings
 from collections.abc import Iterable
+from dataclasses import dataclass
+from statistics import NormalDist
 
 import numpy as np
 
@@ -73,6 +87,17 @@ def _log_posterior(theta: np.ndarray, wins: np.ndarray, prior_half: float) -> fl
     )
 
 
+def _neg_hessian(theta: np.ndarray, games: np.ndarray, prior_games: float) -> np.ndarray:
+    """Minus the Hessian of the log-posterior in ``theta``: a weighted graph Laplacian
+    (``games[i, j] * p_ij * (1 - p_ij)``) plus the prior's positive diagonal."""
+    p = _sigmoid(theta[:, None] - theta[None, :])  # p[i, j] = P(i beats j)
+    s = _sigmoid(theta)  # against the virtual rating-0 player
+    curvature = games * p * (1.0 - p)
+    neg_hessian = -curvature
+    np.fill_diagonal(neg_hessian, curvature.sum(axis=1) + prior_games * s * (1.0 - s))
+    return neg_hessian
+
+
 def _fit_strengths(wins: np.ndarray, prior_games: float, max_iter: int, tol: float) -> np.ndarray:
     """Natural-log strengths ``theta`` maximising the posterior, by damped Newton."""
     n = wins.shape[0]
@@ -84,11 +109,7 @@ def _fit_strengths(wins: np.ndarray, prior_games: float, max_iter: int, tol: flo
         p = _sigmoid(theta[:, None] - theta[None, :])  # p[i, j] = P(i beats j)
         s = _sigmoid(theta)  # against the virtual rating-0 player
         gradient = (wins - games * p).sum(axis=1) + prior_half * (1.0 - 2.0 * s)
-        curvature = games * p * (1.0 - p)
-        # -Hessian: a weighted graph Laplacian plus the prior's positive diagonal.
-        neg_hessian = -curvature
-        np.fill_diagonal(neg_hessian, curvature.sum(axis=1) + prior_games * s * (1.0 - s))
-        step = np.linalg.solve(neg_hessian, gradient)
+        step = np.linalg.solve(_neg_hessian(theta, games, prior_games), gradient)
         scale = 1.0
         while True:  # backtracking keeps every step an ascent step
             candidate = theta + scale * step
@@ -107,12 +128,33 @@ def _fit_strengths(wins: np.ndarray, prior_games: float, max_iter: int, tol: flo
     return theta
 
 
+def _gauge_matrix(n: int, anchor: int | None) -> np.ndarray:
+    """``G`` with ``gauged = G @ ratings + const``: centring, or subtracting the anchor's."""
+    if anchor is None:
+        return np.eye(n) - np.full((n, n), 1.0 / n)
+    if not 0 <= anchor < n:
+        raise ValueError(f"anchor must index a player in [0, {n}), got {anchor}")
+    gauge = np.eye(n)
+    gauge[:, anchor] -= 1.0
+    return gauge
+
+
 def _gauge(ratings: np.ndarray, anchor: int | None, anchor_rating: float) -> np.ndarray:
     if anchor is None:
         return ratings - ratings.mean()
     if not 0 <= anchor < ratings.size:
         raise ValueError(f"anchor must index a player in [0, {ratings.size}), got {anchor}")
     return ratings - ratings[anchor] + anchor_rating
+
+
+def _check_fit_arguments(n_players: int, prior_games: float) -> None:
+    if int(n_players) != n_players or n_players < 1:
+        raise ValueError(f"n_players must be a positive integer, got {n_players!r}")
+    if not np.isfinite(prior_games) or prior_games <= 0.0:
+        raise ValueError(
+            f"prior_games must be positive (it keeps undefeated players finite), "
+            f"got {prior_games!r}"
+        )
 
 
 def fit_bradley_terry(
@@ -132,16 +174,53 @@ def fit_bradley_terry(
     number of virtual games (half won) each player has against a rating-0 player.
     Fractional wins are allowed (draws as 0.5 each).
     """
-    if int(n_players) != n_players or n_players < 1:
-        raise ValueError(f"n_players must be a positive integer, got {n_players!r}")
-    if not np.isfinite(prior_games) or prior_games <= 0.0:
-        raise ValueError(
-            f"prior_games must be positive (it keeps undefeated players finite), "
-            f"got {prior_games!r}"
-        )
+    _check_fit_arguments(n_players, prior_games)
     wins = _win_matrix(matches, int(n_players))
     theta = _fit_strengths(wins, float(prior_games), max_iter, tol)
     return _gauge(ELO_SCALE * theta, anchor, anchor_rating)
+
+
+@dataclass(frozen=True)
+class RatingPosterior:
+    """Ratings (the posterior maximum) and their Laplace-approximation covariance."""
+
+    ratings: np.ndarray
+    """``(n,)`` ratings, gauged as asked (mean-zero or anchored)."""
+    covariance: np.ndarray
+    """``(n, n)`` covariance of the gauged ratings, in rating points squared."""
+
+    @property
+    def standard_errors(self) -> np.ndarray:
+        return np.sqrt(np.clip(np.diag(self.covariance), 0.0, None))
+
+    def intervals(self, level: float = 0.95) -> np.ndarray:
+        """``(n, 2)`` central intervals ``rating ± z * standard_error`` at ``level``."""
+        if not 0.0 < level < 1.0:
+            raise ValueError(f"level must lie in (0, 1), got {level!r}")
+        half = NormalDist().inv_cdf(0.5 + 0.5 * level) * self.standard_errors
+        return np.column_stack([self.ratings - half, self.ratings + half])
+
+
+def bradley_terry_posterior(
+    matches: Iterable[Match] | np.ndarray,
+    n_players: int,
+    *,
+    prior_games: float = DEFAULT_PRIOR_GAMES,
+    anchor: int | None = None,
+    anchor_rating: float = 0.0,
+    max_iter: int = 100,
+    tol: float = 1e-9,
+) -> RatingPosterior:
+    """:func:`fit_bradley_terry` with the covariance of its ratings (Laplace approximation:
+    the inverse negative Hessian of the log-posterior at the fit, through the gauge)."""
+    _check_fit_arguments(n_players, prior_games)
+    wins = _win_matrix(matches, int(n_players))
+    theta = _fit_strengths(wins, float(prior_games), max_iter, tol)
+    theta_covariance = np.linalg.inv(_neg_hessian(theta, wins + wins.T, float(prior_games)))
+    gauge = _gauge_matrix(int(n_players), anchor)
+    covariance = ELO_SCALE**2 * gauge @ theta_covariance @ gauge.T
+    ratings = _gauge(ELO_SCALE * theta, anchor, anchor_rating)
+    return RatingPosterior(ratings, 0.5 * (covariance + covariance.T))
 
 
 def _matches_from_rates(
@@ -215,3 +294,27 @@ def fit_bipartite(
         anchor_rating=anchor_rating,
     )
     return ratings[:n_commanders], ratings[n_commanders:]
+
+
+def bipartite_posterior(
+    win_rates: np.ndarray,
+    counts: np.ndarray,
+    *,
+    prior_games: float = DEFAULT_PRIOR_GAMES,
+    anchor: int | None = None,
+    anchor_rating: float = 0.0,
+) -> RatingPosterior:
+    """:func:`fit_bipartite` with covariance: one posterior over the joint list, commanders
+    first then adversaries (the same ratings as :func:`fit_bipartite`)."""
+    rates = np.asarray(win_rates, dtype=np.float64)
+    if rates.ndim != 2:
+        raise ValueError(f"win_rates must be 2-D (commanders, adversaries), got {rates.shape}")
+    n_commanders, n_adversaries = rates.shape
+    matches = _matches_from_rates(rates, counts, 0, n_commanders)
+    return bradley_terry_posterior(
+        matches,
+        n_commanders + n_adversaries,
+        prior_games=prior_games,
+        anchor=anchor,
+        anchor_rating=anchor_rating,
+    )
