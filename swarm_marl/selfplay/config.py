@@ -31,6 +31,7 @@ from swarm_marl.config.schema import (
 )
 from swarm_marl.core.sides import SIDES
 from swarm_marl.paths import resolve_config_path
+from swarm_marl.selfplay.league import league_agents
 from swarm_marl.selfplay.solvers import TRAINING_TARGETS
 from swarm_marl.train.config import load_run_config
 
@@ -86,9 +87,14 @@ class SelfPlayConfig(Section):
     # ---- the meta-game
     generations: PositiveInt = 4
     """Generations, generation 0 (the initial commander) included."""
-    schedule: Literal["alternate", "both"] = "alternate"
+    schedule: Literal["alternate", "both", "league"] = "alternate"
     """Roles trained per generation >= 1: `both`, or `alternate` (adversary on odd, commander on
-    even generations); see `swarm_marl.selfplay.solvers.TRAINING_TARGETS`."""
+    even generations); see `swarm_marl.selfplay.solvers.TRAINING_TARGETS`. `league`: three
+    agents per side every generation (main, main exploiter, league exploiter; see
+    `swarm_marl.selfplay.league`)."""
+    league_self_play: Probability = 0.35
+    """League main agents: share of their opponents that is the other side's current main
+    agent (the rest by PFSP over the other side's strategy set; AlphaStar: 35%)."""
     meta_solver: Literal["nash", "uniform", "latest", "pfsp"] = "nash"
     """Opponent sampler over the pools (see `swarm_marl.selfplay.solvers.META_SOLVERS`)."""
     pfsp_weighting: Literal["squared", "variance"] = "squared"
@@ -155,9 +161,16 @@ class SelfPlayConfig(Section):
 
     def roles(self, generation: int) -> list[str]:
         """Roles that train a best response in `generation` (generation 0: the commander)."""
+        return list(dict.fromkeys(role for role, _ in self.agents(generation)))
+
+    def agents(self, generation: int) -> list[tuple[str, str]]:
+        """`(role, league agent)` pairs that train in `generation`; the agent is "" for a
+        PSRO best response (generation 0 is PSRO's in a league too)."""
         if generation == 0:
-            return ["commander"] if self.initial_commander == "train" else []
-        return TRAINING_TARGETS[self.schedule](generation)
+            return [("commander", "")] if self.initial_commander == "train" else []
+        if self.schedule == "league":
+            return league_agents(generation)
+        return [(role, "") for role in TRAINING_TARGETS[self.schedule](generation)]
 
 
 def load_selfplay_config(

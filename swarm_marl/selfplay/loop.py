@@ -187,33 +187,37 @@ class SelfPlayRun:
             self._load_initial_commander()
         previous = self.meta(generation - 1) if generation > 0 else None
         planned = {
-            role: best_response_job(config, self.paths, self.anchors, role, generation, previous)
-            for role in config.roles(generation)
+            (role, agent): best_response_job(
+                config, self.paths, self.anchors, role, generation, previous, agent
+            )
+            for role, agent in config.agents(generation)
         }
-        for role, job in planned.items():
+        for (role, agent), job in planned.items():
             if not self.state.done(job.name):
                 mixture = ", ".join(f"{k} {v:.2f}" for k, v in job.inputs["mixture"].items())
                 value = previous["value"] if previous is not None else None
+                what = f"league {agent.replace('_', ' ')}" if agent else "best response"
                 self._log(
                     generation,
-                    f"training {role} best response, "
+                    f"training {role} {what}, "
                     f"{job.inputs['run_config']['curriculum']['total_frames']:,} frames, "
                     f"against {escape(mixture)} (game value so far: "
                     f"{'undefined' if value is None else f'{value:.3g}'})",
                 )
         self._run_and_record(list(planned.values()))
-        for role, job in planned.items():
-            self._snapshot(role, generation, job)
+        for (role, agent), job in planned.items():
+            self._snapshot(role, generation, job, agent)
 
-    def _snapshot(self, role: str, generation: int, job: jobs.Job) -> None:
-        step = f"{generation_tag(generation)}/snapshot-{role}"
+    def _snapshot(self, role: str, generation: int, job: jobs.Job, agent: str = "") -> None:
+        suffix = f"-{agent.replace('_', '-')}" if agent else ""
+        step = f"{generation_tag(generation)}/snapshot-{role}{suffix}"
         if self.state.done(step):
             return
         info = snapshot_best_response(
-            self.paths, role, generation, job, self.config.br_budget_frames
+            self.paths, role, generation, job, self.config.br_budget_frames, agent
         )
         self.state.record(step, {"sha256": info["sha256"]})
-        name = policy_name(role, generation)
+        name = policy_name(role, generation, agent)
         self._log(generation, f"snapshot {name} ({info['frames']:,} frames)")
 
     def _load_initial_commander(self) -> None:

@@ -38,23 +38,23 @@ Meta = dict[str, Any]
 
 
 def pool_generations(config: SelfPlayConfig, generation: int) -> dict[str, list[int]]:
-    """Generations that put a policy into each role's pool, up to `generation`."""
+    """Generations that put a PSRO best response into each role's pool, up to `generation`."""
     pools: dict[str, list[int]] = {"commander": [], "adversary": []}
     for g in range(generation + 1):
-        roles = config.roles(g)
-        if g == 0:
-            roles = ["commander"]  # trained or loaded
-        for role in roles:
+        agents = config.agents(g) if g > 0 else [("commander", "")]  # trained or loaded
+        for role in dict.fromkeys(role for role, agent in agents if not agent):
             pools[role].append(g)
     return pools
 
 
 def pool_names(config: SelfPlayConfig, generation: int) -> dict[str, list[str]]:
-    """The payoff names of each role's pool after `generation`."""
-    return {
-        role: [policy_name(role, g) for g in gens]
-        for role, gens in pool_generations(config, generation).items()
-    }
+    """The payoff names of each role's pool after `generation`, oldest first."""
+    pools: dict[str, list[str]] = {"commander": [], "adversary": []}
+    for g in range(generation + 1):
+        agents = config.agents(g) if g > 0 else [("commander", "")]  # trained or loaded
+        for role, agent in agents:
+            pools[role].append(policy_name(role, g, agent))
+    return pools
 
 
 def strategy_sets(

@@ -1,8 +1,9 @@
 """Names in the meta-game and places in a self-play run folder.
 
 Payoff names: `commander/gNNN`, `adversary/gNNN` (the snapshot a role's generation NNN put
-into its pool) and `scripted:<strategy>` (an anchor). The run folder's layout is listed in
-`swarm_marl.selfplay.loop`.
+into its pool; in a league `<role>/gNNN-<agent>`, one per league agent, e.g.
+`commander/g002-main-exploiter`) and `scripted:<strategy>` (an anchor). The run folder's
+layout is listed in `swarm_marl.selfplay.loop`.
 """
 
 from __future__ import annotations
@@ -28,8 +29,14 @@ def generation_tag(generation: int) -> str:
     return f"g{generation:03d}"
 
 
-def policy_name(role: str, generation: int) -> str:
-    return f"{role}/{generation_tag(generation)}"
+def snapshot_tag(generation: int, agent: str = "") -> str:
+    """`gNNN`, or `gNNN-<agent>` for a league agent (`main_exploiter` -> `main-exploiter`)."""
+    tag = generation_tag(generation)
+    return f"{tag}-{agent.replace('_', '-')}" if agent else tag
+
+
+def policy_name(role: str, generation: int, agent: str = "") -> str:
+    return f"{role}/{snapshot_tag(generation, agent)}"
 
 
 def anchor_name(strategy: str) -> str:
@@ -59,11 +66,12 @@ class RunPaths:
     def pool_dir(self, role: str) -> Path:
         return self.root / "pool" / role
 
-    def snapshot_path(self, role: str, generation: int) -> Path:
-        return self.pool_dir(role) / f"{generation_tag(generation)}.pt"
+    def snapshot_path(self, role: str, generation: int, agent: str = "") -> Path:
+        return self.pool_dir(role) / f"{snapshot_tag(generation, agent)}.pt"
 
-    def br_run_dir(self, role: str, generation: int) -> Path:
-        return self.root / "runs" / f"{generation_tag(generation)}-{role}"
+    def br_run_dir(self, role: str, generation: int, agent: str = "") -> Path:
+        suffix = f"-{agent.replace('_', '-')}" if agent else ""
+        return self.root / "runs" / f"{generation_tag(generation)}-{role}{suffix}"
 
     def exploitability_run_dir(self, tag: str) -> Path:
         return self.root / "exploitability" / tag
@@ -94,4 +102,5 @@ __all__ = [
     "other_role",
     "policy_name",
     "pool_member",
+    "snapshot_tag",
 ]

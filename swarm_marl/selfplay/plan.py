@@ -17,7 +17,8 @@ from typing import Any
 from swarm_marl.config.loading import validate_config
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.config import SelfPlayConfig
-from swarm_marl.selfplay.meta_game import Meta, pool_generations, training_mixture
+from swarm_marl.selfplay.league import CONTINUES, LEAGUE_AGENTS, league_mixture
+from swarm_marl.selfplay.meta_game import Meta, training_mixture
 from swarm_marl.selfplay.paths import (
     PAYOFF_JOBS,
     ROLES,
@@ -52,6 +53,25 @@ def best_response_run_config(
     return validate_config(RunConfig, data, f"{role} best response").model_dump()
 
 
+def _continued(
+    paths: RunPaths, role: str, generation: int, agent: str
+) -> tuple[str | None, str | None, int]:
+    """`(run folder, payoff name, frames)` of the run an agent continues, or Nones and 0.
+
+    A PSRO best response (`br_init: latest`) or a league agent that continues (`main`,
+    `league_exploiter`) picks up its own newest earlier run; the main commander starts
+    from the generation-0 commander."""
+    candidates = [(g, agent) for g in range(generation - 1, 0, -1)]
+    if agent in ("", "main"):
+        candidates.append((0, ""))
+    for g, kind in candidates:
+        run_dir = paths.br_run_dir(role, g, kind)
+        if (run_dir / "checkpoint.pt").is_file():
+            frames = int(load_checkpoint(run_dir / "checkpoint.pt")["frames"])
+            return str(run_dir), policy_name(role, g, kind), frames
+    return None, None, 0
+
+
 def best_response_job(
     config: SelfPlayConfig,
     paths: RunPaths,
@@ -59,28 +79,33 @@ def best_response_job(
     role: str,
     generation: int,
     previous: Meta | None,
+    agent: str = "",
 ) -> jobs.Job:
     """`role`'s best response of `generation` against the meta-strategy of `previous`
     (None in generation 0: the anchors only); with `br_init: latest` it continues the
-    role's last trained best response, its budget on top of that one's frames."""
+    role's last trained best response, its budget on top of that one's frames. A league
+    `agent` meets its league mixture and continues its own run where the league says so
+    (`selfplay.league`)."""
     seed = config.seed + 1000 * generation + ROLES.index(role)
+    if agent:
+        seed += 100 + 2 * LEAGUE_AGENTS.index(agent)
     frames = config.br_budget_frames
-    init_from = None
-    parent = None
-    if config.br_init == "latest":
-        earlier = [g for g in pool_generations(config, generation - 1)[role] if g < generation]
-        trained = [g for g in earlier if paths.br_run_dir(role, g).is_dir()]
-        if trained:
-            parent_dir = paths.br_run_dir(role, trained[-1])
-            init_from = str(parent_dir)
-            parent = policy_name(role, trained[-1])
-            frames += int(load_checkpoint(parent_dir / "checkpoint.pt")["frames"])
+    continues = CONTINUES[agent] if agent else config.br_init == "latest"
+    init_from, parent = None, None
+    if continues and generation > 0:
+        init_from, parent, earlier = _continued(paths, role, generation, agent)
+        frames += earlier
+    if agent and previous is not None:
+        mixture = league_mixture(role, agent, previous, anchors, config)
+    else:
+        mixture = training_mixture(role, previous, anchors, config.anchor_weight)
+    suffix = f"-{agent.replace('_', '-')}" if agent else ""
     return jobs.best_response_job(
-        f"{generation_tag(generation)}/br-{role}",
+        f"{generation_tag(generation)}/br-{role}{suffix}",
         run_config=best_response_run_config(config, paths, role, seed, frames),
-        run_dir=paths.br_run_dir(role, generation),
+        run_dir=paths.br_run_dir(role, generation, agent),
         pool_folder=paths.pool_dir(other_role(role)),
-        mixture=training_mixture(role, previous, anchors, config.anchor_weight),
+        mixture=mixture,
         init_from=init_from,
         parent=parent,
         seed=seed,

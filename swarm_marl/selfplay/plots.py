@@ -253,18 +253,20 @@ def _payoff_names(mixture: Mapping[str, float], role: str) -> dict[str, float]:
 
 
 def trained_against(folder: str | Path, generations: int) -> list[dict[str, dict[str, float]]]:
-    """Per generation, the opponent mixture each role's best response trained against
-    (payoff names), read from the pool snapshots' metadata (`pool/<role>/gNNN.json`)."""
+    """Per generation, the opponent mixture each best response (or league agent) trained
+    against (payoff names), from the pool snapshots' metadata (`pool/<role>/gNNN*.json`)."""
     records: list[dict[str, dict[str, float]]] = []
     for generation in range(generations):
         record = {}
         for role in SIDES:
-            info = Path(folder) / "pool" / role / f"g{generation:03d}.json"
-            if info.is_file():
-                mixture = json.loads(info.read_text()).get("opponent_mixture")
-                if mixture:
-                    opponents = "adversary" if role == "commander" else "commander"
-                    record[f"{role} best response"] = _payoff_names(mixture, opponents)
+            opponents = "adversary" if role == "commander" else "commander"
+            pool = Path(folder) / "pool" / role
+            for info in sorted(pool.glob(f"g{generation:03d}*.json")):
+                data = json.loads(info.read_text())
+                if data.get("opponent_mixture"):
+                    agent = (data.get("league_agent") or "").replace("_", " ")
+                    label = f"{role} {agent}" if agent else f"{role} best response"
+                    record[label] = _payoff_names(data["opponent_mixture"], opponents)
         records.append(record)
     return records
 

@@ -26,11 +26,17 @@ def _write_info(target: Path, info: dict[str, Any]) -> None:
 
 
 def snapshot_best_response(
-    paths: RunPaths, role: str, generation: int, job: jobs.Job, budget_frames: int
+    paths: RunPaths,
+    role: str,
+    generation: int,
+    job: jobs.Job,
+    budget_frames: int,
+    agent: str = "",
 ) -> dict[str, Any]:
-    """Copy a finished best response's policy into `role`'s pool; returns its metadata."""
+    """Copy a finished best response's (or league `agent`'s) policy into `role`'s pool;
+    returns its metadata."""
     run_dir = Path(job.output)
-    target = paths.snapshot_path(role, generation)
+    target = paths.snapshot_path(role, generation, agent)
     target.parent.mkdir(parents=True, exist_ok=True)
     tmp = target.with_suffix(".pt.partial")
     shutil.copyfile(run_dir / "policy.pt", tmp)
@@ -38,9 +44,10 @@ def snapshot_best_response(
     payload = load_policy_file(target)  # verifies the hash
     frames = int(load_checkpoint(run_dir / "checkpoint.pt")["frames"])
     info = {
-        "name": policy_name(role, generation),
+        "name": policy_name(role, generation, agent),
         "role": role,
         "generation": generation,
+        "league_agent": agent or None,
         "parent": job.inputs.get("parent"),
         "frames": frames,
         "budget_frames": budget_frames,

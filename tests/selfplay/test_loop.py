@@ -392,3 +392,26 @@ def test_a_loaded_initial_commander_needs_no_training(smoke, tmp_path):
     assert all(name.startswith("payoff/") for name in calls) and len(calls) == 2
     loaded = json.loads((tmp_path / "loaded/pool/commander/g000.json").read_text())
     assert loaded["sha256"] == json.loads((run / "pool/commander/g000.json").read_text())["sha256"]
+
+
+def test_a_league_run_trains_main_agents_and_exploiters(tmp_path):
+    config = write_config(
+        tmp_path, generations=2, schedule="league", anchors=["direct"], exploitability_frames=0
+    )
+    run = tmp_path / "run"
+    assert main(["selfplay", str(config), "--run-dir", str(run)]) == 0
+    for role in ("commander", "adversary"):
+        names = sorted(p.name for p in (run / "pool" / role).glob("*.pt"))
+        expected = ["g001-league-exploiter.pt", "g001-main-exploiter.pt", "g001-main.pt"]
+        assert names == (["g000.pt", *expected] if role == "commander" else expected)
+    main_commander = json.loads((run / "pool/commander/g001-main.json").read_text())
+    # the main commander continues the generation-0 commander
+    assert main_commander["parent"] == "commander/g000" and main_commander["frames"] == 256
+    assert main_commander["league_agent"] == "main"
+    exploiter = json.loads((run / "pool/adversary/g001-main-exploiter.json").read_text())
+    assert exploiter["opponent_mixture"] == {"g000.pt": 1.0}  # the main commander only
+    assert exploiter["parent"] is None and exploiter["frames"] == 128
+    meta = json.loads((run / "meta/g001.json").read_text())
+    assert len(meta["commanders"]) == 4 and len(meta["adversaries"]) == 4  # anchor + 3
+    assert len(PayoffTable.load(run)) == 16
+    assert (run / "exploitability.csv").is_file() and (run / "training.png").is_file()
