@@ -78,6 +78,8 @@ class SelfPlayConfig(Section):
     `commander: [agent.prior.source=heuristic]`: heuristic prior data for commanders only)."""
     br_budget_frames: PositiveInt = 20_000
     """Frames each best response trains for."""
+    initial_commander_frames: PositiveInt | None = None
+    """Frames of the generation-0 commander (None: `br_budget_frames`)."""
     br_init: Literal["scratch", "latest"] = "scratch"
     """`latest`: continue the role's previous best response (its checkpoint and replay)."""
     initial_commander: str = "train"

@@ -213,9 +213,10 @@ class SelfPlayRun:
         step = f"{generation_tag(generation)}/snapshot-{role}{suffix}"
         if self.state.done(step):
             return
-        info = snapshot_best_response(
-            self.paths, role, generation, job, self.config.br_budget_frames, agent
-        )
+        budget = self.config.br_budget_frames
+        if generation == 0 and self.config.initial_commander_frames is not None:
+            budget = self.config.initial_commander_frames
+        info = snapshot_best_response(self.paths, role, generation, job, budget, agent)
         self.state.record(step, {"sha256": info["sha256"]})
         name = policy_name(role, generation, agent)
         self._log(generation, f"snapshot {name} ({info['frames']:,} frames)")

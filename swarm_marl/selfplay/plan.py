@@ -90,6 +90,8 @@ def best_response_job(
     if agent:
         seed += 100 + 2 * LEAGUE_AGENTS.index(agent)
     frames = config.br_budget_frames
+    if generation == 0 and config.initial_commander_frames is not None:
+        frames = config.initial_commander_frames
     continues = CONTINUES[agent] if agent else config.br_init == "latest"
     init_from, parent = None, None
     if continues and generation > 0:

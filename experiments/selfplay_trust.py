@@ -1,0 +1,211 @@
+"""Self-play you can compare: PSRO against a league at the same total frames, several seeds.
+
+Question: on paper_s1, with the recipe of `curricula/selfplay.yaml`, which ends less
+exploitable at the same total training frames (168,000): PSRO with alternating best
+responses (`curricula/selfplay.yaml`) or an AlphaStar-style league
+(`curricula/selfplay_league.yaml`)? Each run ends with fresh best responses of the same
+budget (24,000 frames) against its final meta-strategy mixture; their gains, with the
+exploitability bounds the payoff table gives per generation, are the answer.
+
+    python experiments/selfplay_trust.py run --seeds 0 1 2 --parallel 2   # the runs
+    python experiments/selfplay_trust.py collect                          # the tables
+
+`run` starts (or resumes) every run folder under `--runs` (`<method>-s<seed>`), each as
+its own `swarm-marl selfplay` process with one torch and one numba thread, `--parallel`
+at a time; a run that is complete is skipped. `collect` reads whatever runs exist and
+writes `docs/results/selfplay/`:
+
+* `nash_conv.csv`: per method, seed and generation, the lower bounds of each role and of
+  NashConv with their 95% bootstrap intervals (`exploitability.csv` of the run);
+* `meta_values.csv`: per method, seed and generation, the meta-game value with and
+  without the scripted anchors, and the anchors' share of the adversary mixture;
+* `final.csv`: per method, the last generation's NashConv lower bound and each role's,
+  the mean over seeds with a 95% bootstrap interval over seeds (one row per method and
+  figure), and the number of seeds behind it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from result_files import RESULTS, ROOT, write_results
+
+METHODS = {"psro": "curricula/selfplay.yaml", "league": "curricula/selfplay_league.yaml"}
+OUT = RESULTS / "selfplay"
+
+
+def run_folder(runs: Path, method: str, seed: int) -> Path:
+    return runs / f"{method}-s{seed}"
+
+
+def finished(folder: Path) -> bool:
+    """A run is done when its last generation's exploitability summary is written."""
+    config = folder / "config.yaml"
+    report = folder / "exploitability.json"
+    if not (config.is_file() and report.is_file()):
+        return False
+    import yaml  # only for this check
+
+    generations = yaml.safe_load(config.read_text())["generations"]
+    data = json.loads(report.read_text())
+    return data["generation"] == generations - 1 and "fresh" in data.get("commander", {})
+
+
+def command(runs: Path, method: str, seed: int) -> list[str]:
+    folder = run_folder(runs, method, seed)
+    cli = [sys.executable, "-m", "swarm_marl.cli"]
+    if (folder / "selfplay_state.json").is_file():
+        return [*cli, "selfplay", "--resume", str(folder)]
+    return [*cli, "selfplay", METHODS[method], "--run-dir", str(folder), "--set", f"seed={seed}"]
+
+
+def run(args: argparse.Namespace) -> int:
+    runs = args.runs.resolve()
+    runs.mkdir(parents=True, exist_ok=True)
+    queue = [
+        (method, seed)
+        for seed in args.seeds
+        for method in args.methods
+        if not finished(run_folder(runs, method, seed))
+    ]
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    active: list[tuple[subprocess.Popen, str, float]] = []
+    failures = 0
+    while queue or active:
+        while queue and len(active) < args.parallel:
+            method, seed = queue.pop(0)
+            name = run_folder(runs, method, seed).name
+            log = open(runs / f"{name}.log", "a")  # noqa: SIM115 (closed with the process)
+            process = subprocess.Popen(
+                command(runs, method, seed), cwd=ROOT, env=env, stdout=log, stderr=log
+            )
+            active.append((process, name, time.time()))
+            print(f"started {name} (pid {process.pid})", flush=True)
+        time.sleep(5)
+        for item in list(active):
+            process, name, start = item
+            if process.poll() is not None:
+                active.remove(item)
+                minutes = (time.time() - start) / 60
+                print(f"{name}: exit {process.returncode} after {minutes:.1f} min", flush=True)
+                failures += process.returncode != 0
+    return 1 if failures else 0
+
+
+# ---------------------------------------------------------------------------- collect
+def read_csv(path: Path) -> list[dict[str, str]]:
+    import csv  # only here
+
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def bootstrap_mean(values: list[float], reps: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """95% percentile interval of the mean over `values` (seeds), resampled."""
+    data = np.asarray(values, dtype=np.float64)
+    if data.size < 2:
+        return float(data.mean()), float(data.mean())
+    draws = data[np.random.default_rng(seed).integers(0, data.size, (reps, data.size))]
+    low, high = np.quantile(draws.mean(axis=1), [0.025, 0.975])
+    return float(low), float(high)
+
+
+def collect(args: argparse.Namespace) -> int:
+    runs = args.runs.resolve()
+    bounds, values, finals = [], [], {}
+    for method in METHODS:
+        for folder in sorted(runs.glob(f"{method}-s*")):
+            if not (folder / "exploitability.csv").is_file():
+                continue
+            seed = int(folder.name.rpartition("-s")[2])
+            done = finished(folder)
+            rows = read_csv(folder / "exploitability.csv")
+            for row in rows:
+                if row["source"] == "bound" or row["source"] == "fresh":
+                    bounds.append(
+                        {
+                            "method": method,
+                            "seed": seed,
+                            "generation": row["generation"],
+                            "role": row["role"],
+                            "source": row["source"],
+                            "frames": row["frames"],
+                            "gain": row["gain"],
+                            "ci_low": row["gain_ci_low"],
+                            "ci_high": row["gain_ci_high"],
+                            "complete": done,
+                        }
+                    )
+            for meta_file in sorted((folder / "meta").glob("g*.json")):
+                meta = json.loads(meta_file.read_text())
+                share = sum(meta["adversary_mixture"].get(a, 0.0) for a in meta["anchors"])
+                values.append(
+                    {
+                        "method": method,
+                        "seed": seed,
+                        "generation": meta["generation"],
+                        "value": meta["value"],
+                        "value_without_anchors": meta.get("value_without_anchors"),
+                        "anchor_share": share,
+                    }
+                )
+            if done:
+                last = max(int(r["generation"]) for r in rows)
+                for row in rows:
+                    if int(row["generation"]) == last and row["source"] in ("bound", "fresh"):
+                        key = (method, row["role"], row["source"])
+                        finals.setdefault(key, []).append(float(row["gain"]))
+    final_rows = []
+    for (method, role, source), gains in sorted(finals.items()):
+        low, high = bootstrap_mean(gains)
+        final_rows.append(
+            {
+                "method": method,
+                "figure": f"{role} {'lower bound' if source == 'bound' else 'fresh gain'}",
+                "seeds": len(gains),
+                "mean": float(np.mean(gains)),
+                "ci_low": low,
+                "ci_high": high,
+                "per_seed": " ".join(f"{g:.3g}" for g in gains),
+            }
+        )
+    import torch  # the runs' thread setting, recorded with the figures
+
+    torch.set_num_threads(1)
+    conditions = {"conditions": f"{args.parallel} runs at a time; 1 torch, 1 numba thread each"}
+    for name, rows in (
+        ("nash_conv.csv", bounds),
+        ("meta_values.csv", values),
+        ("final.csv", final_rows),
+    ):
+        if rows:
+            write_results(OUT / name, [{**row, **conditions} for row in rows])
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    start = sub.add_parser("run", help="start or resume the runs")
+    start.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    start.add_argument("--methods", nargs="+", choices=list(METHODS), default=list(METHODS))
+    start.add_argument("--parallel", type=int, default=2)
+    gather = sub.add_parser("collect", help="write docs/results/selfplay/ from the runs")
+    gather.add_argument("--parallel", type=int, default=2, help="how the runs were made")
+    for command_parser in (start, gather):
+        command_parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "selfplay_trust")
+    args = parser.parse_args(argv)
+    return run(args) if args.what == "run" else collect(args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
