@@ -29,7 +29,7 @@ def test_schedules_pick_the_roles_of_each_generation():
 @pytest.mark.parametrize(
     ("override", "message"),
     [
-        ("schedule=sometimes", r"schedule: Input should be 'alternate' or 'both'"),
+        ("schedule=sometimes", r"schedule: Input should be 'alternate', 'both' or 'league'"),
         ("meta_solver=best", r"meta_solver: Input should be 'nash', 'uniform', 'latest'"),
         ("br_budget_frames=0", r"br_budget_frames: Input should be greater than or equal to 1"),
         ("anchor_weight=1.5", r"anchor_weight: Input should be less than or equal to 1"),
