@@ -343,6 +343,8 @@ def _tournament(args: argparse.Namespace) -> int:
         episodes=settings.episodes,
         seed=settings.seed,
         on_entry=report,
+        win_scale=settings.win_scale,
+        win_reference=settings.win_reference,
     )
     ratings = json.loads((out / "ratings.json").read_text())
     console.print(_table(ratings_table(ratings, table)))

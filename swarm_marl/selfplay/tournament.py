@@ -128,9 +128,20 @@ class RunSettings:
     scenario_overrides: tuple[str, ...]
     payoff_episodes: int
     eval_seed: int
+    win_scale: float = 5.0
+    win_reference: float = 0.0
 
 
-RUN_FIELDS = ("scenario", "scenario_overrides", "payoff_episodes", "eval_seed")
+RUN_FIELDS = (
+    "scenario",
+    "scenario_overrides",
+    "payoff_episodes",
+    "eval_seed",
+    "win_scale",
+    "win_reference",
+)
+"""What a tournament takes from a self-play run: how its entries were played, and the
+return scale of its ratings."""
 
 
 def selfplay_run_settings(path: str | Path) -> RunSettings | None:
@@ -154,6 +165,8 @@ def selfplay_run_settings(path: str | Path) -> RunSettings | None:
         tuple(config.scenario_overrides),
         config.payoff_episodes,
         config.eval_seed,
+        config.win_scale,
+        config.win_reference,
     )
 
 
@@ -170,6 +183,10 @@ class TournamentSettings:
     """Setting -> its origin (`run <folder>`, `--seed`, `default`, ...)."""
     execution: tuple[str, ...] = ()
     """`executor=...` / `ray.*=...` overrides (where the pairings run, not what they are)."""
+    win_scale: float = 5.0
+    """Ratings: the commander-return gap that makes odds e:1 (the run's, else 5)."""
+    win_reference: float = 0.0
+    """Ratings: the commander return counted as an even match (the run's, else 0)."""
 
     def record(self) -> dict[str, Any]:
         """`settings.json`: the values that decide a pairing's result."""
@@ -240,6 +257,11 @@ def resolve_settings(
         sources["overrides"] = f"{sources['overrides']} + --set" if base else "--set"
     chosen_episodes = pick("episodes", "payoff_episodes", episodes, "--episodes", DEFAULT_EPISODES)
     chosen_seed = pick("seed", "eval_seed", seed, "--seed", DEFAULT_SEED)
+    # The ratings' return scale: the runs' (which must agree), else the loop's default.
+    win_scale = pick("win_scale", "win_scale", None, "no flag: one run at a time", 5.0)
+    win_reference = pick("win_reference", "win_reference", None, "no flag: one run at a time", 0.0)
+    for name in ("win_scale", "win_reference"):  # not a pairing setting
+        sources.pop(name)
     if conflicts:
         raise ConfigError("tournament: the self-play runs differ in " + "; ".join(conflicts))
     return TournamentSettings(
@@ -249,6 +271,8 @@ def resolve_settings(
         int(chosen_seed),
         sources,
         tuple(execution),
+        float(win_scale),
+        float(win_reference),
     )
 
 
@@ -308,6 +332,7 @@ def run_tournament(
     job_map: jobs.JobMap | None = None,
     on_entry: Callable[[PayoffEntry], None] | None = None,
     win_scale: float = 5.0,
+    win_reference: float = 0.0,
 ) -> PayoffTable:
     """Play every commander against every adversary; write `OUTPUT_FILES` to `out_dir`.
 
@@ -371,7 +396,9 @@ def run_tournament(
     learned = [n for n in a_names if not is_anchor(n)]
     anchors = [n for n in a_names if is_anchor(n)]
     payoff_heatmap(table, c_names, learned, out / "payoff.png", adversary_anchors=anchors)
-    ratings = tournament_ratings(table, c_names, a_names, win_scale=win_scale)
+    ratings = tournament_ratings(
+        table, c_names, a_names, win_scale=win_scale, win_reference=win_reference
+    )
     atomic_write_text(out / "ratings.json", json.dumps(ratings, indent=2) + "\n")
     return table
 

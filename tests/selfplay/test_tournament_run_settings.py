@@ -242,3 +242,21 @@ def test_a_rerun_with_other_settings_is_refused(played, tmp_path, capsys):
     (again / "settings.json").unlink()
     assert main(command) == 2
     assert "no settings.json" in capsys.readouterr().out
+
+
+def test_ratings_use_the_runs_win_scale_and_reference(tmp_path):
+    run, _ = fake_run(tmp_path / "scaled", win_scale=2.0, win_reference=1.0)
+    settings = resolve_settings([run])
+    assert (settings.win_scale, settings.win_reference) == (2.0, 1.0)
+    out = tmp_path / "out"
+    with contextlib.redirect_stdout(io.StringIO()):
+        assert main(["tournament", str(run), "--scripted", "direct", "--out", str(out)]) == 0
+    ratings = json.loads((out / "ratings.json").read_text())
+    assert (ratings["win_scale"], ratings["win_reference"]) == (2.0, 1.0)
+    commanders = [f"{run.name}/commander/g000"]
+    adversaries = [f"{run.name}/adversary/g001", "scripted:direct"]
+    same = ratings_from_table(
+        PayoffTable.load(out), commanders, adversaries, win_scale=2.0, win_reference=1.0
+    )
+    assert ratings["commander"] == pytest.approx(same["commander"], abs=1e-9)
+    assert resolve_settings([]).win_scale == 5.0
