@@ -109,6 +109,14 @@ EXPERIMENTS = {
         "per size, and does a commander transfer zero-shot?",
         "experiments/scale.py",
     ),
+    "selfplay": Experiment(
+        "PSRO against a league, exploitability with intervals",
+        "At the same total training frames (168,000) on `paper_s1`, which ends less "
+        "exploitable: PSRO with alternating best responses (`curricula/selfplay.yaml`) or "
+        "an AlphaStar-style league (`curricula/selfplay_league.yaml`)? Fresh 24k-frame best "
+        "responses against each final mixture, intervals over seeds.",
+        "experiments/selfplay_trust.py",
+    ),
     "ray_bench": Experiment(
         "Ray collectors and jobs",
         "What do Ray collectors and Ray self-play jobs cost against local ones, and what "
@@ -194,6 +202,24 @@ TABLES = {
         "mean gap over the six.",
     ),
     "heuristic_gaps/heuristic_gaps.csv": Table("Heuristic gaps"),
+    "selfplay/final.csv": Table(
+        "Exploitability of the final mixtures",
+        "Last generation's lower bounds (the larger of the payoff table's best pure answer "
+        "and a fresh 24k-frame best response, clipped at 0) and the fresh best responses' "
+        "gains over the meta value; the mean over seeds with a 95% bootstrap interval over "
+        "seeds, and each seed's figure.",
+    ),
+    "selfplay/nash_conv.csv": Table(
+        "Exploitability lower bounds per generation",
+        "Per run and generation (from each run's `exploitability.csv`): the bound of each "
+        "role and NashConv, with 95% paired-bootstrap intervals over episodes; `fresh` rows "
+        "are the fresh best responses' gains.",
+    ),
+    "selfplay/meta_values.csv": Table(
+        "Meta-game values with and without the anchors",
+        "The game value over the whole strategy sets (scripted anchors included), over the "
+        "learned pools alone, and the anchors' share of the adversary mixture.",
+    ),
 }
 
 LABELS = {
@@ -220,6 +246,9 @@ LABELS = {
     "td3_eliminated_pct": "TD3 eliminated",
     "td3_leaked_pct": "TD3 leaked",
     "td3_return": "TD3 return",
+    "value_without_anchors": "value without anchors",
+    "anchor_share": "anchors' share",
+    "per_seed": "per seed",
 }
 
 

@@ -119,6 +119,59 @@ def bootstrap_mean(values: list[float], reps: int = 2000, seed: int = 0) -> tupl
     return float(low), float(high)
 
 
+def training_frames(folder: Path) -> dict[int, int]:
+    """Generation -> training frames of every snapshot up to it (budgets, both sides)."""
+    per_generation: dict[int, int] = {}
+    for info in (folder / "pool").glob("*/g*.json"):
+        data = json.loads(info.read_text())
+        if "budget_frames" in data:
+            g = int(data["generation"])
+            per_generation[g] = per_generation.get(g, 0) + int(data["budget_frames"])
+    total, out = 0, {}
+    for g in sorted(per_generation):
+        total += per_generation[g]
+        out[g] = total
+    return out
+
+
+def nash_conv_figure(bounds: list[dict], path: Path) -> None:
+    """NashConv lower bound against training frames so far, per method: each seed thin,
+    the mean over seeds thick, the last generation's 95% interval as an error bar."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # only when drawing
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(7.0, 3.8), layout="constrained")
+    FigureCanvasAgg(figure)
+    axes = figure.add_subplot()
+    colours = {"psro": "tab:blue", "league": "tab:orange"}
+    for method, colour in colours.items():
+        rows = [r for r in bounds if r["method"] == method and r["role"] == "nash_conv"]
+        seeds = sorted({r["seed"] for r in rows})
+        curves = {}
+        for seed in seeds:
+            mine = [r for r in rows if r["seed"] == seed and r["training_frames_so_far"] != ""]
+            x = [int(r["training_frames_so_far"]) / 1000 for r in mine]
+            y = [float(r["gain"]) for r in mine]
+            axes.plot(x, y, color=colour, alpha=0.35, linewidth=1)
+            last = mine[-1] if mine else None
+            if last is not None:
+                low, high = float(last["ci_low"]), float(last["ci_high"])
+                spread = [[max(y[-1] - low, 0.0)], [max(high - y[-1], 0.0)]]
+                axes.errorbar(x[-1], y[-1], yerr=spread, color=colour, capsize=3)
+            curves[seed] = dict(zip(x, y, strict=True))
+        common = sorted(set.intersection(*(set(c) for c in curves.values()))) if curves else []
+        if common:
+            mean = [np.mean([curves[s][x] for s in curves]) for x in common]
+            axes.plot(common, mean, color=colour, linewidth=2.2, marker="o", label=method)
+    axes.set_xlabel("training frames so far (thousands, both sides)")
+    axes.set_ylabel("NashConv lower bound (return)")
+    axes.set_title("exploitability per generation: seeds thin, mean thick")
+    axes.legend(frameon=False)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path, dpi=120)
+    print(f"figure: {path}")
+
+
 def collect(args: argparse.Namespace) -> int:
     runs = args.runs.resolve()
     bounds, values, finals = [], [], {}
@@ -129,6 +182,7 @@ def collect(args: argparse.Namespace) -> int:
             seed = int(folder.name.rpartition("-s")[2])
             done = finished(folder)
             rows = read_csv(folder / "exploitability.csv")
+            frames = training_frames(folder)
             for row in rows:
                 if row["source"] == "bound" or row["source"] == "fresh":
                     bounds.append(
@@ -136,6 +190,7 @@ def collect(args: argparse.Namespace) -> int:
                             "method": method,
                             "seed": seed,
                             "generation": row["generation"],
+                            "training_frames_so_far": frames.get(int(row["generation"]), ""),
                             "role": row["role"],
                             "source": row["source"],
                             "frames": row["frames"],
@@ -178,6 +233,8 @@ def collect(args: argparse.Namespace) -> int:
                 "per_seed": " ".join(f"{g:.3g}" for g in gains),
             }
         )
+    if bounds:
+        nash_conv_figure(bounds, OUT / "nash_conv.png")
     import torch  # the runs' thread setting, recorded with the figures
 
     torch.set_num_threads(1)

@@ -97,9 +97,26 @@ class SelfPlayConfig(Section):
     league_self_play: Probability = 0.35
     """League main agents: share of their opponents that is the other side's current main
     agent (the rest by PFSP over the other side's strategy set; AlphaStar: 35%)."""
-    meta_solver: Literal["nash", "uniform", "latest", "pfsp"] = "nash"
-    """Opponent sampler over the pools (see `swarm_marl.selfplay.solvers.META_SOLVERS`)."""
+    meta_solver: Literal["nash", "uniform", "latest", "pfsp", "alpharank", "prd", "rectified"] = (
+        "nash"
+    )
+    """Meta-solver over the strategy sets (see `swarm_marl.selfplay.solvers.META_SOLVERS`)."""
     pfsp_weighting: Literal["squared", "variance"] = "squared"
+    alpharank_alpha: Annotated[float, Field(gt=0)] | Literal["auto"] = "auto"
+    """α-Rank's ranking intensity, or `auto`: OpenSpiel's sweep (the first α where the
+    stationary distribution stops changing)."""
+    alpharank_population: Annotated[int, Field(ge=2)] = 50
+    """α-Rank's population size m."""
+    prd_iterations: Annotated[int, Field(ge=0)] = 100_000
+    """Projected replicator dynamics: steps (OpenSpiel's defaults throughout)."""
+    prd_dt: PositiveFloat = 1e-3
+    prd_gamma: Annotated[float, Field(ge=0)] = 1e-6
+    """PRD: the least weight every strategy keeps (the projection's floor)."""
+    prd_average_last: PositiveInt | None = None
+    """PRD: average the last this many steps (None: the whole trajectory)."""
+    tie_tolerance: Annotated[float, Field(ge=0)] | None = None
+    """Payoff entries closer than this share weight in every solver (None: 1e-6 times
+    max(1, max |payoff|))."""
     win_scale: Annotated[float, Field(gt=0)] = 5.0
     """Commander-return gap that makes odds e:1 (win probabilities for PFSP and ratings)."""
     win_reference: float = 0.0

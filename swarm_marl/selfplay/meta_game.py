@@ -124,6 +124,13 @@ def _solve(config: SelfPlayConfig, payoff: np.ndarray) -> MetaSolution:
         pfsp_weighting=config.pfsp_weighting,
         win_scale=config.win_scale,
         win_reference=config.win_reference,
+        alpharank_alpha=config.alpharank_alpha,
+        alpharank_population=config.alpharank_population,
+        prd_iterations=config.prd_iterations,
+        prd_dt=config.prd_dt,
+        prd_gamma=config.prd_gamma,
+        prd_average_last=config.prd_average_last,
+        tie_tolerance=config.tie_tolerance,
     )
 
 

@@ -382,7 +382,7 @@ def _compiled(function: Callable[..., Any]) -> Callable[..., Any]:
     """``function`` (plain loops over arrays) compiled by numba, which is imported on first
     use; the machine code is cached on disk, so a new process only loads it (numba
     compiles each function once, in a few seconds, after the source changes)."""
-    from numba import njit
+    from numba import njit  # numba loads only when a compiled solver is first used
 
     return njit(cache=True)(function)
 
@@ -970,6 +970,7 @@ def _both(generation: int) -> list[str]:
 TRAINING_TARGETS: dict[str, Callable[[int], list[str]]] = {
     "alternate": _alternate,
     "both": _both,
+    "league": _both,  # both sides, three league agents each (`selfplay.league`)
 }
 """Training-target selectors by name (the self-play config's `schedule`): generation
 (>= 1) -> the roles that train a best response in it, in this order."""
