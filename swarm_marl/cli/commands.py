@@ -46,6 +46,7 @@ from swarm_marl.selfplay.tournament import (
 from swarm_marl.sides.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
 from swarm_marl.train import load_run_config, train
 from swarm_marl.train.config import (
+    free_exit_warning,
     is_selfplay_config,
     load_saved_run_config,
     training_curricula,
@@ -169,6 +170,9 @@ def _train(args: argparse.Namespace) -> int:
         f"run folder: {escape(str(run_dir))}  ({config.total_frames:,} frames, "
         f"{len(config.curriculum.stages)} stages, agent {escape(config.agent.name)})"
     )
+    free_exits = free_exit_warning(config)
+    if free_exits:
+        console.print(f"[yellow]{escape(free_exits)}[/yellow]")
     start = time.perf_counter()
     result = train(
         config, run_dir, resume=bool(args.resume), console=console, overwrite=args.overwrite

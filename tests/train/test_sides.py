@@ -33,6 +33,8 @@ def test_an_attacker_trains_against_a_frozen_commander(commander_run: Path, tmp_
     argv = ["train", "quick", "--agent", "td3_small", *TINY, "--set", "total_frames=256"]
     argv += ["--side", "adversary", "--opponent", str(commander_run), "--run-dir", str(run)]
     assert main(argv) == 0
+    # the quick curriculum keeps the paper's reward: the run says fleeing is free
+    assert "reward.exited leaves fleeing free" in capsys.readouterr().out
     policy = load_policy_file(run)
     assert policy["side"] == "adversary"
     assert load_checkpoint(run)["config"]["opponent"] == f"policy:{commander_run}"
