@@ -441,8 +441,47 @@ def index_page(entries: list[tuple[str, Experiment, list[str]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+README_BLOCKS = {"selfplay": "selfplay/final.csv"}
+"""README sections generated from a result file: `<!-- results:NAME -->` ... `<!-- /results -->`."""
+
+
+def readme_table(path: Path, base: Path) -> list[str]:
+    """A compact table of one result file for the README: every column but the metadata,
+    then the hardware and conditions in one line, and a link to the data."""
+    rows = read_table(path)
+    with path.open(newline="") as handle:
+        columns = [c for c in next(csv.reader(handle), []) if c not in META]
+    shown = [c for c in display_columns(columns) if any(row.get(c) for row in rows)]
+    lines = ["| " + " | ".join(escape(label(c)) for c in shown) + " |", "|" + "---|" * len(shown)]
+    lines += ["| " + " | ".join(cell(row, c) for c in shown) + " |" for row in rows]
+    hardware = "; ".join(dict.fromkeys(hardware_line(row) for row in rows))
+    conditions = "; ".join(dict.fromkeys(row.get("conditions", "") for row in rows if row))
+    relative = path.resolve().relative_to(base.resolve()).as_posix()
+    lines += ["", f"{hardware}; {conditions}. Data: [`{path.name}`]({relative})."]
+    return lines
+
+
+def readme_with_blocks(readme: Path, results: Path) -> str | None:
+    """`readme`'s text with every generated block rewritten (None: nothing to rewrite)."""
+    if not readme.is_file():
+        return None
+    text = readme.read_text()
+    changed = False
+    for name, relative in README_BLOCKS.items():
+        start, end = f"<!-- results:{name} -->", "<!-- /results -->"
+        if start not in text or not (results / relative).is_file():
+            continue
+        head, _, rest = text.partition(start)
+        _, _, tail = rest.partition(end)
+        body = "\n".join(readme_table(results / relative, readme.parent))
+        text = f"{head}{start}\n{body}\n{end}{tail}"
+        changed = True
+    return text if changed else None
+
+
 def build_pages(results: Path) -> dict[Path, str]:
-    """Every page's path and text, from the CSV files under `results`."""
+    """Every page's path and text, from the CSV files under `results` (and the README's
+    generated blocks when `results` is the project's)."""
     pages: dict[Path, str] = {}
     entries = []
     folders = [f for f in sorted(results.iterdir()) if f.is_dir() and any(f.glob("*.csv"))]
@@ -454,6 +493,10 @@ def build_pages(results: Path) -> dict[Path, str]:
         spec = EXPERIMENTS.get(folder.name, Experiment(folder.name, ""))
         entries.append((folder.name, spec, titles))
     pages[results / "index.md"] = index_page(entries)
+    readme = results.parents[1] / "README.md"
+    text = readme_with_blocks(readme, results)
+    if text is not None:
+        pages[readme] = text
     return pages
 
 
