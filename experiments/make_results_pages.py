@@ -46,6 +46,7 @@ SETTINGS = frozenset(
         "observation_components",
         "g006_episodes",
         "commander",
+        "scale",
     )
 )
 """Columns that describe the set-up: shown once under a table when every row has the same."""
@@ -111,10 +112,10 @@ EXPERIMENTS = {
     ),
     "selfplay": Experiment(
         "PSRO against a league, exploitability with intervals",
-        "At the same total training frames (168,000) on `paper_s1`, which ends less "
+        "At the same total training frames on `paper_s1`, which ends less "
         "exploitable: PSRO with alternating best responses (`curricula/selfplay.yaml`) or "
-        "an AlphaStar-style league (`curricula/selfplay_league.yaml`)? Fresh 24k-frame best "
-        "responses against each final mixture, intervals over seeds.",
+        "an AlphaStar-style league (`curricula/selfplay_league.yaml`)? Fresh best responses "
+        "of one budget against each final mixture, intervals over seeds.",
         "experiments/selfplay_trust.py",
     ),
     "ray_bench": Experiment(

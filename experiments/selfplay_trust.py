@@ -10,6 +10,10 @@ exploitability bounds the payoff table gives per generation, are the answer.
     python experiments/selfplay_trust.py run --seeds 0 1 2 --parallel 2   # the runs
     python experiments/selfplay_trust.py collect                          # the tables
 
+`--scale small` runs both configs at one sixth of their frames (`SCALES`), which fits
+three seeds of both in about 80 minutes on 2 cores; the full scale takes about two hours
+per run there.
+
 `run` starts (or resumes) every run folder under `--runs` (`<method>-s<seed>`), each as
 its own `swarm-marl selfplay` process with one torch and one numba thread, `--parallel`
 at a time; a run that is complete is skipped. `collect` reads whatever runs exist and
@@ -41,6 +45,27 @@ from result_files import RESULTS, ROOT, write_results
 
 METHODS = {"psro": "curricula/selfplay.yaml", "league": "curricula/selfplay_league.yaml"}
 OUT = RESULTS / "selfplay"
+_SMALL_PRIOR = (
+    "role_overrides.commander=[agent.prior.source=heuristic,agent.prior.frames=1024,"
+    "agent.prior.bc_alpha=0.5,agent.prior.pretrain_updates=200,"
+    "agent.collector.init_random_frames=0,agent.network.critic_layer_norm=true]"
+)
+SCALES = {
+    "full": {"psro": [], "league": []},
+    # One sixth of the frames (28,000 of training per run, 4,000-frame fresh best
+    # responses) and a 1,024-frame heuristic prior: three seeds of both methods fit in
+    # about 80 minutes on 2 cores.
+    "small": {
+        "psro": ["br_budget_frames=4000", "exploitability_frames=4000", _SMALL_PRIOR],
+        "league": [
+            "br_budget_frames=2000",
+            "initial_commander_frames=4000",
+            "exploitability_frames=4000",
+            _SMALL_PRIOR,
+        ],
+    },
+}
+"""Config overrides per scale and method (the same total frames for both methods)."""
 
 
 def run_folder(runs: Path, method: str, seed: int) -> Path:
@@ -60,16 +85,17 @@ def finished(folder: Path) -> bool:
     return data["generation"] == generations - 1 and "fresh" in data.get("commander", {})
 
 
-def command(runs: Path, method: str, seed: int) -> list[str]:
+def command(runs: Path, method: str, seed: int, scale: str) -> list[str]:
     folder = run_folder(runs, method, seed)
     cli = [sys.executable, "-m", "swarm_marl.cli"]
     if (folder / "selfplay_state.json").is_file():
         return [*cli, "selfplay", "--resume", str(folder)]
-    return [*cli, "selfplay", METHODS[method], "--run-dir", str(folder), "--set", f"seed={seed}"]
+    overrides = [arg for o in [f"seed={seed}", *SCALES[scale][method]] for arg in ("--set", o)]
+    return [*cli, "selfplay", METHODS[method], "--run-dir", str(folder), *overrides]
 
 
 def run(args: argparse.Namespace) -> int:
-    runs = args.runs.resolve()
+    runs = args.runs.resolve() / args.scale
     runs.mkdir(parents=True, exist_ok=True)
     queue = [
         (method, seed)
@@ -86,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
             name = run_folder(runs, method, seed).name
             log = open(runs / f"{name}.log", "a")  # noqa: SIM115 (closed with the process)
             process = subprocess.Popen(
-                command(runs, method, seed), cwd=ROOT, env=env, stdout=log, stderr=log
+                command(runs, method, seed, args.scale), cwd=ROOT, env=env, stdout=log, stderr=log
             )
             active.append((process, name, time.time()))
             print(f"started {name} (pid {process.pid})", flush=True)
@@ -173,7 +199,7 @@ def nash_conv_figure(bounds: list[dict], path: Path) -> None:
 
 
 def collect(args: argparse.Namespace) -> int:
-    runs = args.runs.resolve()
+    runs = args.runs.resolve() / args.scale
     bounds, values, finals = [], [], {}
     for method in METHODS:
         for folder in sorted(runs.glob(f"{method}-s*")):
@@ -188,6 +214,7 @@ def collect(args: argparse.Namespace) -> int:
                     bounds.append(
                         {
                             "method": method,
+                            "scale": args.scale,
                             "seed": seed,
                             "generation": row["generation"],
                             "training_frames_so_far": frames.get(int(row["generation"]), ""),
@@ -206,6 +233,7 @@ def collect(args: argparse.Namespace) -> int:
                 values.append(
                     {
                         "method": method,
+                        "scale": args.scale,
                         "seed": seed,
                         "generation": meta["generation"],
                         "value": meta["value"],
@@ -225,6 +253,7 @@ def collect(args: argparse.Namespace) -> int:
         final_rows.append(
             {
                 "method": method,
+                "scale": args.scale,
                 "figure": f"{role} {'lower bound' if source == 'bound' else 'fresh gain'}",
                 "seeds": len(gains),
                 "mean": float(np.mean(gains)),
@@ -260,6 +289,9 @@ def main(argv: list[str] | None = None) -> int:
     gather.add_argument("--parallel", type=int, default=2, help="how the runs were made")
     for command_parser in (start, gather):
         command_parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "selfplay_trust")
+        command_parser.add_argument(
+            "--scale", choices=list(SCALES), default="full", help="frames (see SCALES)"
+        )
     args = parser.parse_args(argv)
     return run(args) if args.what == "run" else collect(args)
 

@@ -46,13 +46,13 @@ def fake_run(folder, generations=2, seed_gain=0.0):
 
 def test_collect_writes_the_tables_and_the_figure(tmp_path, monkeypatch):
     script = experiment_script("selfplay_trust")
-    runs = tmp_path / "runs"
+    runs = tmp_path / "runs" / "full"
     for seed, gain in ((0, 0.0), (1, 1.0)):
         fake_run(runs / f"psro-s{seed}", seed_gain=gain)
     fake_run(runs / "league-s0")
     out = tmp_path / "results"
     monkeypatch.setattr(script, "OUT", out)
-    assert script.main(["collect", "--runs", str(runs)]) == 0
+    assert script.main(["collect", "--runs", str(runs.parent)]) == 0
     with open(out / "final.csv", newline="") as handle:
         final = {(r["method"], r["figure"]): r for r in csv.DictReader(handle)}
     psro = final[("psro", "nash_conv lower bound")]
