@@ -22,9 +22,12 @@ def scenario_overrides(
         if key == "backend":
             result["backend"] = value
         elif "__" not in key:
+            # Python's own wording: libraries that retry without an optional keyword
+            # (TorchRL's GymEnv drops `frameskip`) recognise "unexpected keyword argument".
             raise TypeError(
-                f"unknown keyword argument {key!r}; expected scenario, adversary, max_cycles, "
-                "render_mode, overrides, backend, or a config key written as section__key=value"
+                f"got an unexpected keyword argument {key!r}; expected scenario, adversary, "
+                "max_cycles, render_mode, overrides, backend, or a config key written as "
+                "section__key=value"
             )
         else:
             result[key.replace("__", ".")] = value

@@ -176,7 +176,7 @@ def test_picklable_mid_episode():
 
 
 def test_kwargs_are_checked():
-    with pytest.raises(TypeError, match="unknown keyword argument 'colour'"):
+    with pytest.raises(TypeError, match="got an unexpected keyword argument 'colour'"):
         swarm_engagement_v0.parallel_env(colour="red")
     with pytest.raises(ValueError, match="render_mode must be one of"):
         swarm_engagement_v0.parallel_env(render_mode="ansi")
