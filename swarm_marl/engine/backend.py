@@ -96,6 +96,16 @@ class Backend(Protocol):
         phases would. Only called where `fuses` said yes."""
         ...
 
+    def state_dict(self) -> dict[str, Any]:
+        """What the backend carries from one decision step to the next, per environment:
+        the observer's warm starts (`warm`, previous fits, latest summaries) and the group
+        decoder's memory, as copies in plain dicts of tensors (weights-only loadable)."""
+        ...
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Set what `state_dict` returned (of a backend of the same kind and batch)."""
+        ...
+
 
 BACKENDS: dict[str, Callable[..., Backend]] = {"numba": NumbaBackend, "torch": TorchBackend}
 """Backend name → constructor taking (config, num_envs, device, stats_rng, timer)."""

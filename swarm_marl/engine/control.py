@@ -19,7 +19,9 @@ Finite values outside [-1, 1] are clipped.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
@@ -87,6 +89,26 @@ class GroupController:
         """Drop the warm start of `env_ids` (after a reset their next decode is cold)."""
         for *_, counts in self.memory.values():
             counts[env_ids] = 0
+
+    def state_dict(self) -> dict[str, Any]:
+        """The group memory (each side's last centroids, labels and group counts) as
+        contiguous copies; `load_state_dict` puts it back."""
+        return {
+            "memory": {
+                side: [t.clone(memory_format=torch.contiguous_format) for t in entry]
+                for side, entry in self.memory.items()
+            }
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Set what `state_dict` returned as the group memory."""
+        memory = {}
+        for side, entry in state["memory"].items():
+            centroids, labels, counts = (
+                t.to(self.device).clone(memory_format=torch.contiguous_format) for t in entry
+            )
+            memory[side] = (centroids, labels, counts)
+        self.memory = memory
 
     def warm_start(
         self, side: str | None, k: torch.Tensor, features: torch.Tensor, alive: torch.Tensor

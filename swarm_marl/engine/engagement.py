@@ -13,13 +13,21 @@ All tensors carry a leading batch axis B; there is no Python loop over environme
 Finished environments are not frozen: callers reset them (`reset(env_ids=...)`)
 before stepping them again, as the environment adapters do.
 
-The module is one class of about 500 lines: its methods are the engine API every view,
+`state_dict()` / `load_state_dict()` save and restore the whole per-environment state
+between decision steps (units, counters, every random stream, the backend's warm starts
+and group memory, the drivers' state), as plain dicts of tensors: an engine built from
+the same scenario, batch and drivers continues the episodes in progress exactly as the
+saved one would have.
+
+The module is one class of about 600 lines: its methods are the engine API every view,
 driver and trainer calls (reset, the two step levels, observation, state save and load);
 what differs between backends lives behind `engine.backend.Backend`.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import random
 from collections.abc import Iterable, Mapping, Sequence
 from contextlib import AbstractContextManager, nullcontext
@@ -38,6 +46,7 @@ from swarm_marl.core.rng import Seed, check_seeds
 from swarm_marl.core.sides import SIDES, Side
 from swarm_marl.engine.backend import BACKENDS, Backend, choose_backend, make_backend
 from swarm_marl.engine.control import DecodedAction
+from swarm_marl.engine.observation import copy_tensor
 from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS, StepOutcome
 from swarm_marl.engine.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.profiling import PhaseTimer
@@ -49,6 +58,9 @@ from swarm_marl.stats import GaussianMixtureFit
 _SPAWN_SALT, _ENGAGEMENT_SALT, _ADVERSARY_SALT, _COMMANDER_SALT, _STATS_SALT = 11, 23, 37, 41, 53
 _POOL_SALTS = {"commander": 61, "adversary": 67}  # per-side streams of pool draws
 _NO_PHASE = nullcontext()
+STATE_FORMAT = "swarm_marl.engine_state.v1"
+"""Tag of `SwarmEngagement.state_dict()`."""
+_DECODED_FIELDS = ("controls", "slots", "group_count", "requested_groups", "means", "stds")
 
 
 class SwarmEngagement:
@@ -488,9 +500,9 @@ class SwarmEngagement:
         Units (state, alive) per side, step counts, episode totals, random stream
         states, and what observations, pictures and infos show: the last observations,
         decoded actions and mixture fits (with the observer's warm starts). Not the
-        decoders' group memory nor strategy memory. The tensors are the engine's own
-        (except the stream states): copy them to keep them. `load_step_state` puts a
-        (possibly row-merged) copy back.
+        decoders' group memory nor strategy memory (`state_dict` holds everything). The
+        tensors are the engine's own (except the stream states): copy them to keep
+        them. `load_step_state` puts a (possibly row-merged) copy back.
         """
         return {
             "sides": {name: {"state": s.state, "alive": s.alive} for name, s in self.sides.items()},
@@ -517,5 +529,116 @@ class SwarmEngagement:
         self.observer.latest = saved["latest"]
         self.observer.previous = saved["previous"]
 
+    # ------------------------------------------------------------------ save / restore
+    def _named_streams(self) -> dict[str, BatchRandom]:
+        """The engine's own random streams by name (a pool driver saves its own)."""
+        return {
+            "spawn": self.spawn_rng,
+            "engagement": self.engagement_rng,
+            "adversary": self.sides["adversary"].rng,
+            "commander": self.sides["commander"].rng,
+            "stats": self.stats_rng,
+        }
 
-__all__ = ["COUNTER_KEYS", "STEP_COUNTERS", "StepOutcome", "SwarmEngagement", "choose_backend"]
+    def config_hash(self) -> str:
+        """sha256 of the resolved scenario config (a state loads into the same config)."""
+        text = json.dumps(self.config.model_dump(mode="json"), sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def state_dict(self) -> dict[str, Any]:
+        """Everything that decides how the episodes in progress continue, as copies in
+        plain dicts of tensors, numbers and strings (weights-only loadable): units, step
+        counts, episode totals, every random stream, the last observations and decoded
+        actions, the backend's state (`Backend.state_dict`: observer warm starts, group
+        memory) and each driver's (`Driver.state_dict`: pool members, strategy memory).
+
+        Unlike `step_state` (rows of one step, for views freezing finished
+        environments) this is the complete state; `load_state_dict` restores it.
+        """
+        return {
+            "format": STATE_FORMAT,
+            "backend": self.backend,
+            "num_envs": self.num_envs,
+            "config_sha256": self.config_hash(),
+            "sides": {
+                name: {"state": copy_tensor(side.state), "alive": copy_tensor(side.alive)}
+                for name, side in self.sides.items()
+            },
+            "step_count": copy_tensor(self.step_count),
+            "episode_totals": {k: copy_tensor(v) for k, v in self.episode_totals.items()},
+            "random": {name: s.get_state() for name, s in self._named_streams().items()},
+            "last_observations": {k: copy_tensor(v) for k, v in self.last_observations.items()},
+            "last_decoded": {
+                side: {name: copy_tensor(getattr(decoded, name)) for name in _DECODED_FIELDS}
+                for side, decoded in self.last_decoded.items()
+            },
+            "backend_state": self._backend.state_dict(),
+            "drivers": {
+                side: driver.state_dict()
+                for side, driver in self.drivers.items()
+                if driver is not None
+            },
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Set what `state_dict` returned as this engine's state.
+
+        The engine must have the saved one's scenario config, batch size, backend and
+        drivers (a pool of the same members); anything else is a ValueError raised
+        before the engine changes, except for a driver state that does not fit, which is
+        found while loading (the engine is then part restored: rebuild it).
+        """
+        if state.get("format") != STATE_FORMAT:
+            raise ValueError(f"not an engine state (format {state.get('format')!r})")
+        expected = {
+            "backend": self.backend,
+            "num_envs": self.num_envs,
+            "config_sha256": self.config_hash(),
+        }
+        for key, value in expected.items():
+            if state[key] != value:
+                raise ValueError(f"engine state of {key} {state[key]!r}, this engine has {value!r}")
+        drivers = {side for side, driver in self.drivers.items() if driver is not None}
+        if set(state["drivers"]) != drivers:
+            found, wanted = sorted(state["drivers"]), sorted(drivers)
+            raise ValueError(f"engine state has drivers for {found}, this engine for {wanted}")
+        for name, side in self.sides.items():
+            shape = tuple(state["sides"][name]["state"].shape)
+            if shape != tuple(side.state.shape):
+                raise ValueError(f"{name}: units of shape {shape}, this engine's are not")
+        state = _copy_to(state, self.device)  # copies: the engine updates its tensors in place
+        for name, side in self.sides.items():
+            side.state, side.alive = state["sides"][name]["state"], state["sides"][name]["alive"]
+        self.step_count.copy_(state["step_count"])  # in place: the numba glue holds views
+        for key, total in self.episode_totals.items():
+            total.copy_(state["episode_totals"][key])
+        for name, stream in self._named_streams().items():
+            stream.set_state(state["random"][name])
+        self.last_observations = dict(state["last_observations"])
+        self.last_decoded = {
+            side: DecodedAction(**fields) for side, fields in state["last_decoded"].items()
+        }
+        self._backend.load_state_dict(state["backend_state"])
+        for side, saved in state["drivers"].items():
+            self.drivers[side].load_state_dict(saved)
+
+
+def _copy_to(value: Any, device: torch.device) -> Any:
+    """`value` (nested dicts and lists) with every tensor a contiguous copy on `device`."""
+    if isinstance(value, torch.Tensor):
+        return copy_tensor(value.to(device))
+    if isinstance(value, Mapping):
+        return {key: _copy_to(item, device) for key, item in value.items()}
+    if isinstance(value, list | tuple):
+        return [_copy_to(item, device) for item in value]
+    return value
+
+
+__all__ = [
+    "COUNTER_KEYS",
+    "STATE_FORMAT",
+    "STEP_COUNTERS",
+    "StepOutcome",
+    "SwarmEngagement",
+    "choose_backend",
+]

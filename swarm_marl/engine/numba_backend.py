@@ -171,6 +171,16 @@ class NumbaBackend:
                 return torch.from_numpy(np.minimum(clipped, np.float32(1.0), out=clipped))
         return check_action(side, action, num_envs, size)
 
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "observer": self.observer.state_dict(),
+            "group_controller": self.group_controller.state_dict(),
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.observer.load_state_dict(state["observer"])
+        self.group_controller.load_state_dict(state["group_controller"])
+
     def fuses(self, strategy: AttackStrategy | None) -> bool:
         """Whether `strategy` (the adversary's, or None) has a kernel the fused step runs."""
         self._kernel = None if strategy is None else strategy_kernel(strategy)

@@ -27,7 +27,9 @@ covariance = the floor), so the vector is always finite and inside
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 
@@ -92,6 +94,43 @@ class SwarmObserver:
     def reset(self, env_ids: torch.Tensor) -> None:
         """Forget the warm start of `env_ids` (their next fit starts cold)."""
         self.warm[env_ids] = False
+
+    def state_dict(self) -> dict[str, Any]:
+        """The warm-start state as copies in plain dicts of tensors: `warm`, each side's
+        previous fit (the next step's warm start) and latest summary (what observations,
+        pictures and the heuristic read). `load_state_dict` puts it back."""
+        previous, latest = self.previous, self.latest
+        summaries = {}
+        for side, summary in latest.items():
+            shared = summary.fit is previous.get(side)  # the usual case: one fit, both roles
+            summaries[side] = {
+                "fit": "previous" if shared else fit_state(summary.fit),
+                "alive_fraction": copy_tensor(summary.alive_fraction),
+                "motion": copy_tensor(summary.motion),
+            }
+        return {
+            "warm": copy_tensor(self.warm),
+            "previous": {side: fit_state(fit) for side, fit in previous.items()},
+            "latest": summaries,
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Set what `state_dict` returned as the observer's warm-start state."""
+        warm = state["warm"]
+        if tuple(warm.shape) != tuple(self.warm.shape):
+            raise ValueError(f"observer state of {tuple(warm.shape)} envs, not {self.num_envs}")
+        previous = {side: fit_from_state(fit) for side, fit in state["previous"].items()}
+        latest = {}
+        for side, summary in state["latest"].items():
+            fit = summary["fit"]
+            latest[side] = SwarmSummary(
+                fit=previous[side] if isinstance(fit, str) else fit_from_state(fit),
+                alive_fraction=copy_tensor(summary["alive_fraction"]),
+                motion=copy_tensor(summary["motion"]),
+            )
+        self.warm.copy_(warm)  # in place: the numba kernels hold a view of it
+        self.previous = previous
+        self.latest = latest
 
     def summarise(
         self,
@@ -199,6 +238,37 @@ class SwarmObserver:
         return torch.maximum(torch.minimum(vector, self.high), self.low)
 
 
+def copy_tensor(tensor: torch.Tensor) -> torch.Tensor:
+    """A contiguous copy (the numba kernels read and write state through `.numpy()`)."""
+    return tensor.clone(memory_format=torch.contiguous_format)
+
+
+_FIT_TENSORS = ("weights", "means", "covariances", "mean_log_likelihood", "converged")
+
+
+def fit_state(fit: GaussianMixtureFit | None) -> dict[str, Any] | None:
+    """A mixture fit as a plain dict of tensor copies (None stays None)."""
+    if fit is None:
+        return None
+    state: dict[str, Any] = {name: copy_tensor(getattr(fit, name)) for name in _FIT_TENSORS}
+    resp = fit.responsibilities
+    state["responsibilities"] = None if resp is None else copy_tensor(resp)
+    state["n_iter"] = int(fit.n_iter)
+    return state
+
+
+def fit_from_state(state: Mapping[str, Any] | None) -> GaussianMixtureFit | None:
+    """Inverse of `fit_state`."""
+    if state is None:
+        return None
+    resp = state["responsibilities"]
+    return GaussianMixtureFit(
+        **{name: copy_tensor(state[name]) for name in _FIT_TENSORS},
+        n_iter=int(state["n_iter"]),
+        responsibilities=None if resp is None else copy_tensor(resp),
+    )
+
+
 def _warm_start(previous: GaussianMixtureFit) -> dict:
     """`fit_gmm` keywords warm-starting from the previous decision step's fit.
 
@@ -250,6 +320,9 @@ __all__ = [
     "MOTION_FIELDS",
     "SwarmObserver",
     "SwarmSummary",
+    "copy_tensor",
+    "fit_from_state",
+    "fit_state",
     "observation_bounds",
     "observation_layout",
     "observation_size",

@@ -105,6 +105,16 @@ class TorchBackend:
     def check_action(self, side: str, action: Any, num_envs: int, size: int) -> torch.Tensor:
         return check_action(side, action, num_envs, size)
 
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "observer": self.observer.state_dict(),
+            "group_controller": self.group_controller.state_dict(),
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        self.observer.load_state_dict(state["observer"])
+        self.group_controller.load_state_dict(state["group_controller"])
+
     def fuses(self, strategy: Any) -> bool:
         return False  # every phase is its own batch of tensor ops
 

@@ -5,11 +5,19 @@ decision step: a scripted strategy directly, a frozen policy through the same gr
 decoding a learner's action goes through, a pool by drawing one member per environment
 at reset. Every driver consumes the same random draws per environment whatever the
 other environments do, so an episode does not depend on its neighbours in the batch.
+
+`Driver.state_dict()` / `load_state_dict()` save and restore what a driver carries
+between decision steps (a pool's member per environment and its stream, a scripted
+strategy's memory), so an engine can continue its episodes exactly after a restore.
+A scripted strategy's memory is taken to be its tensor attributes (`Waves.wave`,
+`Zigzag.phase`); a strategy keeping memory in anything else defines `state_dict()`
+and `load_state_dict(state)` itself.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any
 
 import torch
 
@@ -37,6 +45,47 @@ class Driver:
     def step(self, engine: DriverView) -> Step:
         raise NotImplementedError
 
+    def identity(self) -> str:
+        """What the driver plays, independent of where its files lie (a state saved
+        under one folder loads into the same driver staged under another)."""
+        return self.spec.kind
+
+    def state_dict(self) -> dict[str, Any]:
+        """What the driver carries between decision steps, as plain dicts of tensor
+        copies, with its `identity`; `load_state_dict` puts it back."""
+        return {"identity": self.identity()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        """Set what `state_dict` returned; a state of another driver is a ValueError."""
+        if state.get("identity") != self.identity():
+            raise ValueError(
+                f"{self.side} driver: state of {state.get('identity')!r}, "
+                f"this driver plays {self.identity()!r}"
+            )
+
+
+def strategy_state(strategy: AttackStrategy) -> dict[str, Any]:
+    """A scripted strategy's memory: its own `state_dict()`, else copies of its tensor
+    attributes (see the module docstring)."""
+    own = getattr(strategy, "state_dict", None)
+    if callable(own):
+        return own()
+    return {name: value.clone() for name, value in vars(strategy).items() if torch.is_tensor(value)}
+
+
+def load_strategy_state(strategy: AttackStrategy, state: Mapping[str, Any]) -> None:
+    """Inverse of `strategy_state`."""
+    own = getattr(strategy, "load_state_dict", None)
+    if callable(own):
+        own(state)
+        return
+    for name, value in state.items():
+        current = getattr(strategy, name, None)
+        if torch.is_tensor(current) and current.shape != value.shape:
+            raise ValueError(f"{strategy.name}.{name}: state of shape {tuple(value.shape)}")
+        device = current.device if torch.is_tensor(current) else value.device
+        setattr(strategy, name, value.to(device).clone())
+
 
 class ScriptedDriver(Driver):
     """A registered attack strategy (adversary side)."""
@@ -45,11 +94,21 @@ class ScriptedDriver(Driver):
         super().__init__("adversary", spec)
         self.strategy = strategy
 
+    def identity(self) -> str:
+        return f"scripted:{self.spec.target}"
+
     def reset(self, engine: DriverView, env_ids: torch.Tensor) -> None:
         self.strategy.reset(env_ids, engine.adversary_view(), engine.sides[self.side].rng)
 
     def step(self, engine: DriverView) -> Step:
         return self.strategy.controls(engine.adversary_view(), engine.sides[self.side].rng), None
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "strategy": strategy_state(self.strategy)}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        super().load_state_dict(state)
+        load_strategy_state(self.strategy, state["strategy"])
 
 
 def _observation(engine: DriverView, side: str) -> torch.Tensor:
@@ -63,6 +122,9 @@ class PolicyDriver(Driver):
     def __init__(self, side: str, spec: SideSpec, policy: FrozenPolicy) -> None:
         super().__init__(side, spec)
         self.policy = policy
+
+    def identity(self) -> str:
+        return f"policy:{self.policy.sha256}"
 
     def step(self, engine: DriverView) -> Step:
         action = self.policy.act(_observation(engine, self.side))
@@ -80,6 +142,8 @@ class PoolDriver(Driver):
         self.rng = BatchRandom(engine.num_envs, engine.device, salt=salt)
         self.cache = PolicyCache(engine.device)
         self.strategies: dict[int, AttackStrategy] = {}
+        self.member_names: list[str] = []
+        """Each member as `scripted:<name>` or `policy:<sha256>`, with its weight."""
         for index, member in enumerate(self.members):
             if member.spec.kind == "scripted":
                 if side != "adversary":
@@ -87,8 +151,12 @@ class PoolDriver(Driver):
                 self.strategies[index] = make_strategy(
                     member.spec.target, {}, engine.config, engine.num_envs
                 )
+                name = f"scripted:{member.spec.target}"
             else:  # load once now: a broken file fails at construction, not mid-episode
-                self.cache.get(member.spec.target).check_fits(engine.config, side)
+                policy = self.cache.get(member.spec.target)
+                policy.check_fits(engine.config, side)
+                name = f"policy:{policy.sha256}"
+            self.member_names.append(f"{name}={member.weight!r}")
         self.member_of = torch.zeros(engine.num_envs, dtype=torch.int64, device=engine.device)
 
     def seed(self, seed, env_ids: torch.Tensor) -> None:
@@ -119,6 +187,31 @@ class PoolDriver(Driver):
             controls = torch.where((self.member_of == index)[:, None, None], scripted, controls)
         return controls, decoded
 
+    def identity(self) -> str:
+        return "pool:" + ",".join(self.member_names)
+
+    def state_dict(self) -> dict[str, Any]:
+        """The member of each environment, the draw stream and the scripted members'
+        memory (the identity lists the members: a pool that changed is refused)."""
+        return {
+            **super().state_dict(),
+            "member_of": self.member_of.clone(),
+            "rng": self.rng.get_state(),
+            "strategies": {
+                str(index): strategy_state(strategy) for index, strategy in self.strategies.items()
+            },
+        }
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        super().load_state_dict(state)
+        member_of = state["member_of"]
+        if member_of.shape != self.member_of.shape:
+            raise ValueError(f"pool state of {tuple(member_of.shape)} envs")
+        self.member_of.copy_(member_of)
+        self.rng.set_state({key: value.to(self.rng.device) for key, value in state["rng"].items()})
+        for index, strategy in self.strategies.items():
+            load_strategy_state(strategy, state["strategies"][str(index)])
+
 
 def make_driver(
     side: str, spec: SideSpec, engine: DriverView, strategy_params=None, salt: int = 0
@@ -136,4 +229,13 @@ def make_driver(
     return PoolDriver(side, spec, engine, salt)
 
 
-__all__ = ["Driver", "DriverView", "PolicyDriver", "PoolDriver", "ScriptedDriver", "make_driver"]
+__all__ = [
+    "Driver",
+    "DriverView",
+    "PolicyDriver",
+    "PoolDriver",
+    "ScriptedDriver",
+    "load_strategy_state",
+    "make_driver",
+    "strategy_state",
+]

@@ -8,6 +8,7 @@ builder takes `side` (`commander` or `adversary`).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from typing import Any
 
 import torch
 from tensordict.nn import TensorDictModule, TensorDictSequential
@@ -23,6 +24,7 @@ from swarm_marl.core.sides import SIDES
 from swarm_marl.sides.networks import ActorNetwork, CriticNetwork, ObservationEncoder
 from swarm_marl.train.config import AgentConfig, StageConfig
 from swarm_marl.train.scenario_mix import ScenarioMixEnv
+from swarm_marl.views.torchrl_env import tensordict_from_state, tensordict_state
 
 
 def side_keys(side: str) -> dict[str, tuple[str, str]]:
@@ -153,7 +155,8 @@ def make_collector(
 ):
     """A TorchRL collector over the batched env, by `collector.backend`:
 
-    * `direct`: `Collector` stepping `env` in this process;
+    * `direct`: `Collector` stepping `env` in this process (its batch boundary can be saved
+      and continued exactly: `collector_state`, `load_collector_state`);
     * `process`: `Collector(backend="process")`, `num_workers` processes of `make_env_fn`;
     * `ray`: `RayCollector`, `num_workers` remote `Collector`s (Ray actors of `worker_cpus`
       CPUs, on the cluster of `ray.address` or a local Ray instance), each stepping its own
@@ -189,6 +192,77 @@ def make_collector(
         init_random_frames=init_random_frames,
         auto_register_policy_transforms=False,
     )
+
+
+# ---------------------------------------------------------------------------- collection state
+def env_episode_state(env: EnvBase) -> dict[str, Any]:
+    """The episodes in progress of a training env (each part of a scenario mixture):
+    `SwarmTorchRLEnv.episode_state()` per part."""
+    return {"parts": [part.episode_state() for part in _env_parts(env)]}
+
+
+def load_env_episode_state(env: EnvBase, state: Mapping[str, Any]) -> None:
+    """Inverse of `env_episode_state`, into an env built from the same arguments."""
+    parts = _env_parts(env)
+    if len(parts) != len(state["parts"]):
+        raise ValueError(f"episode state of {len(state['parts'])} scenarios, not {len(parts)}")
+    for part, saved in zip(parts, state["parts"], strict=True):
+        part.load_episode_state(saved)
+
+
+def _env_parts(env: EnvBase) -> list:
+    return list(getattr(env, "parts", None) or [env])
+
+
+def saves_collection(collector: Any, env: EnvBase) -> bool:
+    """Whether `collector_state` can save `collector`: a `direct` collector stepping `env`
+    itself in this process (TorchRL's `Collector`, whose carried tensordict and
+    trajectory-id pool are its `_carrier` and `_traj_pool`). The `process` and `ray`
+    backends step copies of the env in other processes, whose episodes, carried
+    observations and torch generators (exploration noise) this process cannot read."""
+    return (
+        getattr(collector, "env", None) is env
+        and hasattr(collector, "_carrier")
+        and hasattr(collector, "_traj_pool")
+    )
+
+
+def collector_state(collector: Any, env: EnvBase) -> dict[str, Any] | None:
+    """What a `direct` collector carries from one batch to the next, as plain dicts of
+    tensors: the env's episodes in progress (`env_episode_state`), the carried
+    tensordict (the observation the next step acts on, with its trajectory ids) and the
+    next trajectory id. None for a collector `saves_collection` refuses.
+
+    With `load_collector_state` into a new collector of the same env and policy (and
+    the global RNG states of the moment of saving), the next batch is the one the saved
+    collector would have collected. Frame counts are not part of it: the new collector
+    is made for the frames left (`total_frames`, `init_random_frames` less those done).
+    """
+    if not saves_collection(collector, env):
+        return None
+    return {
+        "env": env_episode_state(env),
+        "carrier": tensordict_state(collector._carrier),
+        "traj_pool": {k: v.clone() for k, v in collector._traj_pool.state_dict().items()},
+    }
+
+
+def load_collector_state(collector: Any, env: EnvBase, state: Mapping[str, Any]) -> None:
+    """Continue `collector_state`'s batch boundary in a freshly made `direct` collector
+    over `env` (its construction reset `env`: this overwrites that). A ValueError where
+    the state does not fit (the env may be part restored then: rebuild it)."""
+    if not saves_collection(collector, env):
+        raise ValueError("only a direct collector's state can be restored")
+    carrier = tensordict_from_state(state["carrier"])
+    if carrier.batch_size != collector._carrier.batch_size:
+        raise ValueError(f"carried data of batch {tuple(carrier.batch_size)}")
+    if collector._carrier.device is None:
+        carrier.clear_device_()
+    else:
+        carrier = carrier.to(collector._carrier.device)
+    load_env_episode_state(env, state["env"])
+    collector._carrier = carrier
+    collector._traj_pool.load_state_dict(state["traj_pool"])
 
 
 class SeededWorkerEnv:

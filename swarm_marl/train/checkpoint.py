@@ -2,7 +2,15 @@
 
 * `checkpoint.pt` (`swarm_marl.td3.v2`): everything needed to resume except the replay
   buffer: config, networks, targets, optimisers, exploration, curriculum, counters,
-  RNG states (as tensors), and the name of the replay file that goes with it;
+  RNG states (as tensors: torch, CUDA where initialised, numpy, Python), the replay
+  buffer's write position, and the name of the replay file that goes with it; and,
+  under `collection` (`swarm_marl.collection.v1`, optional: older checkpoints lack it),
+  how the collection continues (see `swarm_marl.train.loop`): `kind` `continue` with
+  `state` (the environments' episodes in progress - engine state of every env, the
+  collector's carried observations and trajectory ids, running episode returns), or
+  `fresh` (a stage change: the next stage starts new environments), or `unsaved` (a
+  multi-process collector); `setup` (seed, device) and `exact` (False once a stop
+  request skipped gradient steps or an evaluation);
 * `replay-<frames>.pt` (`swarm_marl.replay.v1`): the filled part of the replay buffer as
   nested dicts of tensors; written before the checkpoint that names it, so a kill
   between the two leaves the previous pair intact;
@@ -37,6 +45,8 @@ from swarm_marl.sides.policy_files import (
 
 FORMAT = CHECKPOINT_FORMAT
 REPLAY_FORMAT = "swarm_marl.replay.v1"
+COLLECTION_FORMAT = "swarm_marl.collection.v1"
+"""Tag of a checkpoint's `collection` entry (see the module docstring)."""
 CHECKPOINT_KEYS = {
     "config": dict,
     "actor": dict,
@@ -54,11 +64,14 @@ CHECKPOINT_KEYS = {
 
 # ---------------------------------------------------------------------------- RNG states
 def rng_state() -> dict[str, Any]:
-    """torch, numpy and Python global RNG states as tensors and numbers."""
+    """torch (and CUDA, once CUDA is initialised), numpy and Python global RNG states as
+    tensors and numbers."""
     _, keys, position, has_gauss, cached = np.random.get_state()
     version, python_state, python_gauss = random.getstate()
+    cuda = torch.cuda.get_rng_state_all() if torch.cuda.is_initialized() else []
     return {
         "torch": torch.get_rng_state(),
+        "cuda": cuda,
         "numpy": {
             "keys": torch.from_numpy(keys.astype(np.int64)),
             "pos": int(position),
@@ -74,8 +87,11 @@ def rng_state() -> dict[str, Any]:
 
 
 def restore_rng_state(state: Mapping[str, Any]) -> None:
-    """Inverse of `rng_state`."""
+    """Inverse of `rng_state` (CUDA states where this process sees as many devices)."""
     torch.set_rng_state(state["torch"])
+    cuda = state.get("cuda") or []
+    if cuda and torch.cuda.is_available() and torch.cuda.device_count() == len(cuda):
+        torch.cuda.set_rng_state_all(cuda)
     numpy = state["numpy"]
     np.random.set_state(
         (
@@ -145,6 +161,7 @@ def load_replay(path: str | Path) -> TensorDict:
 
 
 __all__ = [
+    "COLLECTION_FORMAT",
     "FORMAT",
     "POLICY_FORMAT",
     "CheckpointError",
@@ -154,6 +171,8 @@ __all__ = [
     "load_replay",
     "read_safe",
     "replay_name",
+    "restore_rng_state",
+    "rng_state",
     "save_checkpoint",
     "save_policy",
     "save_replay",

@@ -8,6 +8,33 @@ episode GIFs and, with `tensorboard: true`, TensorBoard event files in `tensorbo
 The folder is locked while a run uses it. SIGINT (Ctrl-C) and SIGTERM stop the run
 between gradient steps: it saves a checkpoint and returns with `exit_code` 130 / 143;
 `resume=True` continues from the last checkpoint, cutting metrics logged after it.
+
+Exact resume. A checkpoint also holds the collection side at its batch boundary (its
+`collection` entry, see `swarm_marl.train.checkpoint`): every environment's episode in
+progress (engine state: units, counters, random streams, observer warm starts, group
+memory, opponent drivers - a pool's member per environment and its stream, scripted
+strategies' memory), the collector's carried observations and trajectory ids, and the
+running episode returns; with the RNG states, the replay buffer's write position and the
+learner's state saved beside it. A resumed run (after `kill -9` at any moment, too)
+rebuilds its env and collector, loads that state into them, sets the global RNG states
+of the moment of saving again, and collects the very batch the uninterrupted run
+collected next: the same weights, checkpoints and metrics (but `perf/` timings). After a
+stage change the next stage starts new environments either way (seed + frames).
+
+Where the continuation is not exact (a warning says so on resume):
+* checkpoints of older versions (no `collection` entry): environments restart from
+  seed + frames;
+* `save_replay: false` (or a replay file gone missing): the replay buffer starts empty;
+* `collector.backend` `process` or `ray`: the workers' environments, carried
+  observations and torch generators (exploration noise) live in other processes and are
+  not saved; their environments restart from seed + frames;
+* a SIGINT / SIGTERM stop that skipped gradient steps or an evaluation of its last
+  batch (the usual case once updates have begun): the episodes continue, but the
+  skipped work is not redone;
+* resuming with another seed or device (a warm start from another run's checkpoint,
+  said on the console) or another opponent: new environments.
+Extending a finished run (a larger `total_frames`) continues its episodes, after the
+final evaluation the shorter run made.
 """
 
 from __future__ import annotations
@@ -30,10 +57,12 @@ from tensordict.nn import TensorDictSequential
 import swarm_marl.train.builders as builders
 from swarm_marl.files import atomic_write_text
 from swarm_marl.train.checkpoint import (
+    COLLECTION_FORMAT,
     CheckpointError,
     load_checkpoint,
     load_replay,
     replay_name,
+    restore_rng_state,
     save_checkpoint,
     save_policy,
     save_replay,
@@ -58,6 +87,7 @@ from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
 from swarm_marl.train.transitions import replay_rows
 
 PRIOR_SEED_OFFSET = 1_000_003  # prior episodes apart from the training environments' seeds
+UNSAVED = "unsaved"  # a collection kind: the collector's state could not be saved
 
 
 @dataclass
@@ -120,8 +150,19 @@ class TrainingRun:
         self.last_eval: dict[str, float] = {}
         self.last_eval_frames = -1
         self.timing = {"collect": 0.0, "update": 0.0}
+        self.collector: Any = None
+        """The current stage's collector while it runs."""
+        self._collection: dict[str, Any] | str | None = None
+        """The collector's state when it stopped, for the saves after it shut down
+        (`UNSAVED` where it cannot be saved; None: no collector has run `self.env`)."""
+        self._resume: dict[str, Any] | None = None
+        """A checkpoint's collection state and RNG states, for the first collector."""
+        self._cut_short = False
+        """A stop request skipped gradient steps or an evaluation of a batch (the run no
+        longer follows the uninterrupted one; its checkpoints say so)."""
         self.env = self._make_env()
         self.learner = Learner.build(config, self.env)
+        self.returns = EpisodeReturns(builders.side_keys(config.side)["reward"])
         if resume:
             self._restore()
             self.env = self._make_env()
@@ -134,7 +175,6 @@ class TrainingRun:
         if self.frames == 0:
             self.metrics.log(0, {"curriculum/stage": 0})
         self.reward_key = builders.side_keys(config.side)["reward"]
-        self.returns = EpisodeReturns(self.reward_key)
         self.agent_policy = PolicyAgent(self.learner.actor, config.side)
         self.policy = TensorDictSequential(self.learner.actor, self.learner.exploration)
         every = config.curriculum.eval_every_frames
@@ -166,21 +206,102 @@ class TrainingRun:
         self.evaluations = payload["evaluations"]
         self.last_eval = payload.get("last_eval", {})
         self.last_eval_frames = payload.get("last_eval_frames", -1)
+        self.timing.update(payload.get("timing", {}))
         replay = payload.get("replay_file")
         if replay and (self.run_dir / replay).is_file():
             self.learner.replay.extend(load_replay(self.run_dir / replay))
+            _set_write_position(self.learner.replay, payload.get("replay_writer"))
         elif replay:
             warnings.warn(
                 f"{self.run_dir / replay} is missing; resuming with an empty replay buffer",
-                stacklevel=2,
+                stacklevel=3,
             )
+        elif self.frames:
+            warnings.warn(
+                f"{path} names no replay file (save_replay: false): resuming with an empty "
+                "replay buffer, so the run continues differently from an uninterrupted one",
+                stacklevel=3,
+            )
+        self._plan_continuation(path, payload)
         self.console.print(
             f"resumed {escape(str(self.run_dir))} at {self.frames:,} frames, "
             f"stage {self.curriculum.state.stage}"
         )
 
-    def save(self) -> None:
-        """Replay file first, then the checkpoint naming it, then the policy file."""
+    def _collection_setup(self) -> dict[str, Any]:
+        """What else a saved collection state needs to fit this run (the agent and the
+        curriculum are checked by `_check_resumable`, the opponent by the engines)."""
+        return {"seed": self.config.seed, "device": str(self.config.device)}
+
+    def _plan_continuation(self, path: Path, payload: dict[str, Any]) -> None:
+        """Decide from the checkpoint's `collection` entry how collection continues: from
+        the saved episodes (`self._resume`, loaded into the first collector) or, as
+        before, from new environments; say where that is not exact (module docstring)."""
+        record = payload.get("collection")
+        inexact = "so the run continues differently from an uninterrupted one"
+        if not isinstance(record, dict) or record.get("format") != COLLECTION_FORMAT:
+            warnings.warn(
+                f"{path} holds no collection state (an older version wrote it): the "
+                f"environments restart from seed + frames, {inexact}",
+                stacklevel=4,
+            )
+            return
+        if record.get("setup") != self._collection_setup():
+            self.console.print(
+                f"the checkpoint's environments were made for {record.get('setup')}, this run "
+                f"uses {self._collection_setup()}: new environments from seed + frames"
+            )
+            return
+        if not record.get("exact", False):
+            warnings.warn(
+                f"{path} was saved after a stop request skipped gradient steps or an "
+                "evaluation of a batch: the episodes continue, but the run differs from an "
+                "uninterrupted one",
+                stacklevel=4,
+            )
+        if record["kind"] == UNSAVED:
+            warnings.warn(
+                f"collector.backend={self.agent.collector.backend}: the worker processes' "
+                f"environments and generators were not saved; they restart from seed + "
+                f"frames, {inexact}",
+                stacklevel=4,
+            )
+        elif record["kind"] == "continue":
+            self._resume = {"state": record["state"], "rng": payload["rng"]}
+
+    def _collection_record(self, fresh: bool, exact: bool) -> dict[str, Any]:
+        """The checkpoint's `collection` entry (see `swarm_marl.train.checkpoint`)."""
+        record: dict[str, Any] = {
+            "format": COLLECTION_FORMAT,
+            "setup": self._collection_setup(),
+            "exact": exact,
+            "kind": "fresh",
+        }
+        if fresh:  # the next stage's new environments, as a resumed run makes them
+            return record
+        if self.collector is not None:
+            state = builders.collector_state(self.collector, self.env) or UNSAVED
+        else:
+            state = self._collection
+        if state is None:  # no collector has run `self.env` (new environments) yet
+            return record
+        if state == UNSAVED:
+            record["kind"] = UNSAVED
+            return record
+        running = self.returns.running
+        record["kind"] = "continue"
+        record["state"] = {**state, "returns": None if running is None else running.clone()}
+        return record
+
+    def save(self, fresh_envs: bool = False, exact: bool = True) -> None:
+        """Replay file first, then the checkpoint naming it, then the policy file.
+
+        `fresh_envs`: the run continues with new environments (a stage change), so no
+        episode state is saved; `exact`: False once a stop request cut a batch short
+        (skipped gradient steps or an evaluation): a resumed run warns that it is not an
+        exact continuation.
+        """
+        collection = self._collection_record(fresh_envs, exact)
         replay = self.learner.replay
         replay_file = None
         if self.config.save_replay and len(replay):
@@ -202,6 +323,9 @@ class TrainingRun:
                 "last_eval": self.last_eval,
                 "last_eval_frames": self.last_eval_frames,
                 "replay_file": replay_file,
+                "replay_writer": _write_position(replay),
+                "timing": dict(self.timing),
+                "collection": collection,
             },
         )
         for stale in self.run_dir.glob("replay-*.pt"):
@@ -253,6 +377,7 @@ class TrainingRun:
         if self.frames >= agent.collector.init_random_frames:
             losses, steps = self.learner.update(agent, self.updates, stop)
             self.updates += steps
+            self._cut_short |= steps < agent.collector.updates_per_batch
         self.timing["update"] += time.perf_counter() - tick
         self.metrics.log(
             self.frames,
@@ -266,7 +391,9 @@ class TrainingRun:
         )
         final = self.frames >= self.config.total_frames
         stage_changed = False
-        if (self.frames >= self.next_eval or final) and not stop.requested:
+        due = self.frames >= self.next_eval or final
+        self._cut_short |= due and stop.requested
+        if due and not stop.requested:
             self.next_eval = (self.frames // cfg.eval_every_frames + 1) * cfg.eval_every_frames
             self._evaluate(final)
             if not final:
@@ -278,7 +405,7 @@ class TrainingRun:
             self.console.print(f"{self.frames:,} frames: stage -> {self.curriculum.stage.name}")
         if self.frames >= self.next_checkpoint or stage_changed:
             self.next_checkpoint = self.frames + self.config.checkpoint_every_frames
-            self.save()
+            self.save(fresh_envs=stage_changed, exact=not self._cut_short)
         return stage_changed
 
     def _prepare_prior(self, stop: StopRequest) -> None:
@@ -323,12 +450,9 @@ class TrainingRun:
             )
         self.console.print(message)
 
-    def _train_stage(self, stop: StopRequest, progress: Progress, task) -> None:
-        """Collect and learn on the current stage until it changes, the budget ends or a
-        stop is requested."""
+    def _make_collector(self):
         agent = self.agent
-        self._prepare_prior(stop)
-        collector = builders.make_collector(
+        return builders.make_collector(
             agent,
             self.env,
             self._collection_policy(),
@@ -345,6 +469,39 @@ class TrainingRun:
             init_random_frames=max(0, agent.collector.init_random_frames - self.frames),
             ray=self.config.ray,
         )
+
+    def _resumed_collector(self, collector):
+        """`collector` continuing the checkpoint's batch boundary: the saved episodes,
+        carried data and running returns loaded, then the RNG states of the moment of
+        saving set again (building the env, the prior and the collector drew from them).
+        Where the saved state does not fit, a warning and new environments instead."""
+        resume, self._resume = self._resume, None
+        try:
+            builders.load_collector_state(collector, self.env, resume["state"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as exc:
+            message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            warnings.warn(
+                f"the checkpoint's episodes could not be restored ({message}): new "
+                "environments from seed + frames, so the run continues differently from "
+                "an uninterrupted one",
+                stacklevel=3,
+            )
+            collector.shutdown()
+            self.env = self._make_env()
+            return self._make_collector()
+        returns = resume["state"].get("returns")
+        self.returns.running = None if returns is None else returns.clone()
+        restore_rng_state(resume["rng"])
+        return collector
+
+    def _train_stage(self, stop: StopRequest, progress: Progress, task) -> None:
+        """Collect and learn on the current stage until it changes, the budget ends or a
+        stop is requested."""
+        self._prepare_prior(stop)
+        collector = self._make_collector()
+        if self._resume is not None:
+            collector = self._resumed_collector(collector)
+        self.collector, self._collection = collector, None
         stage_changed = False
         try:
             batches = iter(collector)
@@ -363,10 +520,13 @@ class TrainingRun:
                     fps=f"{self.frames / max(sum(self.timing.values()), 1e-9):,.0f}",
                     status=eval_status(self.last_eval),
                 )
+            if not stage_changed:  # for the saves after the collector is gone
+                self._collection = builders.collector_state(collector, self.env) or UNSAVED
         finally:
+            self.collector = None
             collector.shutdown()
         if stage_changed:
-            self.env = self._make_env()
+            self.env, self._collection = self._make_env(), None
             self.returns = EpisodeReturns(self.reward_key)
 
     def _collection_policy(self) -> TensorDictSequential:
@@ -409,7 +569,7 @@ class TrainingRun:
                 while self.frames < self.config.total_frames and not stop.requested:
                     self._train_stage(stop, progress, task)
             if stop.requested:
-                self.save()
+                self.save(exact=not self._cut_short)
                 self.console.print(
                     f"{stop.name} at {self.frames:,} frames; checkpoint saved to "
                     f"{escape(str(self.run_dir / 'checkpoint.pt'))}"
@@ -449,6 +609,26 @@ class TrainingRun:
 
     def close(self) -> None:
         self.metrics.close()
+
+
+def _write_position(replay) -> dict[str, int] | None:
+    """The replay buffer's round-robin write position (where the next rows go)."""
+    writer = getattr(replay, "_writer", None)
+    cursor = getattr(writer, "_cursor", None)
+    if not isinstance(cursor, int):
+        return None
+    return {"cursor": cursor, "write_count": int(getattr(writer, "_write_count", 0))}
+
+
+def _set_write_position(replay, position: dict[str, int] | None) -> None:
+    """After refilling a resumed buffer (from row 0, in storage order): write on where
+    the saved buffer would have (a full buffer overwrites its oldest rows next)."""
+    writer = getattr(replay, "_writer", None)
+    if position is None or not isinstance(getattr(writer, "_cursor", None), int):
+        return
+    writer._cursor = int(position["cursor"])
+    if hasattr(writer, "_write_count"):
+        writer._write_count = int(position["write_count"])
 
 
 def train(

@@ -27,6 +27,12 @@ starts from OS entropy. Actions: float16/32/64 tensors (see `swarm_marl.engine.c
 
 `render(mode="rgb_array", env_index=0)` draws one environment (an (H, W, 3) uint8
 array), for `torchrl.record.PixelRenderTransform` and `VideoRecorder`.
+
+`episode_state()` / `load_episode_state(state)` save and restore the episodes in
+progress (the engine's `state_dict` plus the env's done flags and last output), so an
+env built from the same arguments continues them exactly; `tensordict_state` and
+`tensordict_from_state` turn a TensorDict into plain dicts (weights-only loadable)
+and back.
 """
 
 from __future__ import annotations
@@ -115,6 +121,31 @@ class SwarmTorchRLEnv(EnvBase):
         self._seeded = True
         self._done.zero_()
         self._last = None
+
+    # ------------------------------------------------------------------ save / restore
+    def episode_state(self) -> dict[str, Any]:
+        """The episodes in progress as plain dicts of tensor copies: the engine's
+        `state_dict()`, the done flags, the last output and whether the next reset
+        keeps a freshly seeded batch."""
+        return {
+            "engine": self.engine.state_dict(),
+            "done": self._done.clone(),
+            "last": None if self._last is None else tensordict_state(self._last),
+            "seeded": bool(self._seeded),
+        }
+
+    def load_episode_state(self, state: Mapping[str, Any]) -> None:
+        """Continue the episodes `episode_state()` saved (in an env of the same scenario,
+        batch and drivers; otherwise a ValueError, see `SwarmEngagement.load_state_dict`)."""
+        done = state["done"]
+        if tuple(done.shape) != tuple(self._done.shape):
+            raise ValueError(f"episode state of {tuple(done.shape)} envs, not {self.batch_size[0]}")
+        last = state["last"]
+        last = None if last is None else tensordict_from_state(last).to(self.device)
+        self.engine.load_state_dict(state["engine"])
+        self._done = done.to(self.device, dtype=torch.bool).clone()
+        self._last = last
+        self._seeded = bool(state["seeded"])
 
     # ------------------------------------------------------------------ EnvBase hooks
     def _reset(
@@ -350,6 +381,34 @@ def _keep_rows(rows: torch.Tensor, old: Any, new: Any) -> Any:
         }
         return dataclasses.replace(new, **fields)
     return new
+
+
+def tensordict_state(data: TensorDictBase) -> dict[str, Any]:
+    """A TensorDict as plain dicts: its batch size, device and entries in order (tensor
+    copies, nested TensorDicts as states of their own); anything else is a TypeError."""
+    entries: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, TensorDictBase):
+            entries[key] = tensordict_state(value)
+        elif isinstance(value, torch.Tensor):
+            entries[key] = value.clone(memory_format=torch.contiguous_format)
+        else:
+            raise TypeError(f"tensordict_state: {key!r} holds a {type(value).__name__}")
+    return {
+        "batch_size": list(data.batch_size),
+        "device": None if data.device is None else str(data.device),
+        "entries": entries,
+    }
+
+
+def tensordict_from_state(state: Mapping[str, Any]) -> TensorDict:
+    """Inverse of `tensordict_state` (the tensors are copies)."""
+    data = TensorDict({}, batch_size=list(state["batch_size"]), device=state["device"])
+    for key, value in state["entries"].items():
+        data.set(
+            key, value.clone() if isinstance(value, torch.Tensor) else tensordict_from_state(value)
+        )
+    return data
 
 
 def build_specs(
