@@ -415,3 +415,52 @@ def test_a_league_run_trains_main_agents_and_exploiters(tmp_path):
     assert len(meta["commanders"]) == 4 and len(meta["adversaries"]) == 4  # anchor + 3
     assert len(PayoffTable.load(run)) == 16
     assert (run / "exploitability.csv").is_file() and (run / "training.png").is_file()
+
+
+KILL_INSIDE = """
+import os, signal, sys
+from swarm_marl.train import loop
+batches = {"n": 0}
+real = loop.TrainingRun._after_batch
+def after_batch(self, batch, stop):
+    changed = real(self, batch, stop)
+    if self.run_dir.name == os.environ["KILL_RUN"]:
+        batches["n"] += 1
+        if batches["n"] == int(os.environ["KILL_AFTER"]):
+            os.kill(os.getpid(), signal.SIGKILL)  # no cleanup, no last save
+    return changed
+loop.TrainingRun._after_batch = after_batch
+from swarm_marl.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("kill_after", [3, 2])
+def test_a_kill_9_inside_a_best_response_then_resume_equals_the_uninterrupted_run(
+    smoke, tmp_path, kill_after
+):
+    """SIGKILL after batch 3 (frame 96, between the checkpoints at 64 and 128) or 2 (just
+    after a checkpoint) of generation 1's adversary best response, then `--resume`: the
+    same snapshots, payoff table and meta-games as the uninterrupted run."""
+    import subprocess  # the run must die for real, in a process of its own
+    import sys
+
+    reference, _ = smoke
+    config = write_config(tmp_path, exploitability_frames=0)
+    run = tmp_path / "run"
+    env = {**os.environ, "KILL_RUN": "g001-adversary", "KILL_AFTER": str(kill_after)}
+    command = [sys.executable, "-c", KILL_INSIDE, "selfplay", str(config), "--run-dir", str(run)]
+    killed = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
+    completed = json.loads((run / STATE_FILE).read_text())["completed"]
+    assert "g001/br-adversary" not in completed
+    assert (run / "runs" / "g001-adversary" / "checkpoint.pt").is_file()
+
+    assert main(["selfplay", "--resume", str(run)]) == 0
+    assert _snapshot_hashes(run) == _snapshot_hashes(reference)
+    rows = sorted((run / "payoff.csv").read_text().splitlines())
+    assert rows == sorted((reference / "payoff.csv").read_text().splitlines())
+    for name in ("g000", "g001"):
+        assert json.loads((run / f"meta/{name}.json").read_text()) == json.loads(
+            (reference / f"meta/{name}.json").read_text()
+        )
