@@ -45,6 +45,8 @@ from result_files import RESULTS, ROOT, write_results
 
 METHODS = {"psro": "curricula/selfplay.yaml", "league": "curricula/selfplay_league.yaml"}
 OUT = RESULTS / "selfplay"
+FIGURE_ORDER = ("nash_conv", "commander", "adversary")
+"""Order of the final table's rows per method (then the meta values)."""
 _SMALL_PRIOR = (
     "role_overrides.commander=[agent.prior.source=heuristic,agent.prior.frames=1024,"
     "agent.prior.bc_alpha=0.5,agent.prior.pretrain_updates=200,"
@@ -245,16 +247,22 @@ def collect(args: argparse.Namespace) -> int:
                 last = max(int(r["generation"]) for r in rows)
                 for row in rows:
                     if int(row["generation"]) == last and row["source"] in ("bound", "fresh"):
-                        key = (method, row["role"], row["source"])
-                        finals.setdefault(key, []).append(float(row["gain"]))
+                        kind = "lower bound" if row["source"] == "bound" else "fresh gain"
+                        name = f"{FIGURE_ORDER.index(row['role'])} {row['role']} {kind}"
+                        finals.setdefault((method, name), []).append(float(row["gain"]))
+                final_meta = values[-1]
+                for key, name in (("value", "value"), ("value_without_anchors", "without")):
+                    if final_meta[key] is not None:
+                        figure = f"3 meta value{' without anchors' if name == 'without' else ''}"
+                        finals.setdefault((method, figure), []).append(float(final_meta[key]))
     final_rows = []
-    for (method, role, source), gains in sorted(finals.items()):
+    for (method, figure), gains in sorted(finals.items(), key=lambda item: item[0]):
         low, high = bootstrap_mean(gains)
         final_rows.append(
             {
                 "method": method,
                 "scale": args.scale,
-                "figure": f"{role} {'lower bound' if source == 'bound' else 'fresh gain'}",
+                "figure": figure.partition(" ")[2],
                 "seeds": len(gains),
                 "mean": float(np.mean(gains)),
                 "ci_low": low,

@@ -60,6 +60,13 @@ def test_collect_writes_the_tables_and_the_figure(tmp_path, monkeypatch):
     assert float(psro["ci_low"]) == pytest.approx(1.5) and float(psro["ci_high"]) == 2.5
     assert psro["per_seed"] == "1.5 2.5"
     assert final[("league", "nash_conv lower bound")]["seeds"] == "1"
+    assert float(final[("psro", "meta value")]["mean"]) == 1.0
+    assert float(final[("psro", "meta value without anchors")]["mean"]) == 2.0
+    assert list(final)[:3] == [
+        ("league", "nash_conv lower bound"),
+        ("league", "commander fresh gain"),
+        ("league", "commander lower bound"),
+    ]
     with open(out / "meta_values.csv", newline="") as handle:
         values = list(csv.DictReader(handle))
     assert len(values) == 6 and float(values[1]["anchor_share"]) == 0.25
