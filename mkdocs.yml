@@ -45,6 +45,7 @@ nav:
       - Learned attackers: results/exploit.md
       - Robustness: results/robustness.md
       - Against the heuristic: results/heuristic_gaps.md
+      - PSRO and the league: results/selfplay.md
   - Other libraries: other_libraries.md
   - Contributing: contributing.md
   - API reference:

@@ -453,12 +453,15 @@ def readme_table(path: Path, base: Path) -> list[str]:
     with path.open(newline="") as handle:
         columns = [c for c in next(csv.reader(handle), []) if c not in META]
     shown = [c for c in display_columns(columns) if any(row.get(c) for row in rows)]
+    shared = [c for c in shown if c in SETTINGS and len({row.get(c) for row in rows}) == 1]
+    shown = [c for c in shown if c not in shared]
     lines = ["| " + " | ".join(escape(label(c)) for c in shown) + " |", "|" + "---|" * len(shown)]
     lines += ["| " + " | ".join(cell(row, c) for c in shown) + " |" for row in rows]
     hardware = "; ".join(dict.fromkeys(hardware_line(row) for row in rows))
     conditions = "; ".join(dict.fromkeys(row.get("conditions", "") for row in rows if row))
+    settings = "".join(f"{label(c)} {cell(rows[0], c)}; " for c in shared)
     relative = path.resolve().relative_to(base.resolve()).as_posix()
-    lines += ["", f"{hardware}; {conditions}. Data: [`{path.name}`]({relative})."]
+    lines += ["", f"{settings}{hardware}; {conditions}. Data: [`{path.name}`]({relative})."]
     return lines
 
 

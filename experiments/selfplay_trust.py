@@ -183,7 +183,7 @@ def nash_conv_figure(bounds: list[dict], path: Path) -> None:
             axes.plot(x, y, color=colour, alpha=0.35, linewidth=1)
             last = mine[-1] if mine else None
             if last is not None:
-                low, high = float(last["ci_low"]), float(last["ci_high"])
+                low, high = float(last["gain_ci95_low"]), float(last["gain_ci95_high"])
                 spread = [[max(y[-1] - low, 0.0)], [max(high - y[-1], 0.0)]]
                 axes.errorbar(x[-1], y[-1], yerr=spread, color=colour, capsize=3)
             curves[seed] = dict(zip(x, y, strict=True))
@@ -224,8 +224,8 @@ def collect(args: argparse.Namespace) -> int:
                             "source": row["source"],
                             "frames": row["frames"],
                             "gain": row["gain"],
-                            "ci_low": row["gain_ci_low"],
-                            "ci_high": row["gain_ci_high"],
+                            "gain_ci95_low": row["gain_ci_low"],
+                            "gain_ci95_high": row["gain_ci_high"],
                             "complete": done,
                         }
                     )
@@ -264,9 +264,9 @@ def collect(args: argparse.Namespace) -> int:
                 "scale": args.scale,
                 "figure": figure.partition(" ")[2],
                 "seeds": len(gains),
-                "mean": float(np.mean(gains)),
-                "ci_low": low,
-                "ci_high": high,
+                "mean_over_seeds": float(np.mean(gains)),
+                "mean_over_seeds_ci95_low": low,
+                "mean_over_seeds_ci95_high": high,
                 "per_seed": " ".join(f"{g:.3g}" for g in gains),
             }
         )

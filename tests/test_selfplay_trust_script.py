@@ -10,7 +10,8 @@ import yaml
 
 from tests.conftest import experiment_script
 
-EXPLOITABILITY = """generation,role,source,best_response,frames,value,meta_value,gain,gain_ci_low,gain_ci_high
+EXPLOITABILITY = """\
+generation,role,source,best_response,frames,value,meta_value,gain,gain_ci_low,gain_ci_high
 0,commander,table,commander/g000,,1.0,1.0,0.0,-0.1,0.1
 0,commander,bound,,,,1.0,0.0,0.0,0.1
 0,adversary,bound,,,,1.0,2.0,1.5,2.5
@@ -56,12 +57,13 @@ def test_collect_writes_the_tables_and_the_figure(tmp_path, monkeypatch):
     with open(out / "final.csv", newline="") as handle:
         final = {(r["method"], r["figure"]): r for r in csv.DictReader(handle)}
     psro = final[("psro", "nash_conv lower bound")]
-    assert psro["seeds"] == "2" and float(psro["mean"]) == pytest.approx(2.0)
-    assert float(psro["ci_low"]) == pytest.approx(1.5) and float(psro["ci_high"]) == 2.5
+    assert psro["seeds"] == "2" and float(psro["mean_over_seeds"]) == pytest.approx(2.0)
+    assert float(psro["mean_over_seeds_ci95_low"]) == pytest.approx(1.5)
+    assert float(psro["mean_over_seeds_ci95_high"]) == 2.5
     assert psro["per_seed"] == "1.5 2.5"
     assert final[("league", "nash_conv lower bound")]["seeds"] == "1"
-    assert float(final[("psro", "meta value")]["mean"]) == 1.0
-    assert float(final[("psro", "meta value without anchors")]["mean"]) == 2.0
+    assert float(final[("psro", "meta value")]["mean_over_seeds"]) == 1.0
+    assert float(final[("psro", "meta value without anchors")]["mean_over_seeds"]) == 2.0
     assert list(final)[:3] == [
         ("league", "nash_conv lower bound"),
         ("league", "commander fresh gain"),
