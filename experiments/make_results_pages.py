@@ -206,7 +206,8 @@ TABLES = {
     "selfplay/final.csv": Table(
         "Exploitability of the final mixtures",
         "Last generation's lower bounds (the larger of the payoff table's best pure answer "
-        "and a fresh 24k-frame best response, clipped at 0) and the fresh best responses' "
+        "and a fresh best response, clipped at 0; the fresh best responses have the best "
+        "responses' budget: 24,000 frames at full scale, 4,000 at small) and their "
         "gains over the meta value; the mean over seeds with a 95% bootstrap interval over "
         "seeds, and each seed's figure.",
     ),
@@ -402,6 +403,9 @@ def experiment_page(folder: Path, results: Path) -> tuple[str, list[str]]:
         lines += [f"**Question:** {spec.question}", ""]
     if spec.script:
         lines += [f"**Produced by:** `{spec.script}`.", ""]
+    for picture in sorted(folder.glob("*.png")):
+        alt = picture.stem.replace("_", " ")
+        lines += [f"![{alt}]({folder.name}/{picture.name})", ""]
     titles = []
     for path in sorted(folder.glob("*.csv"), key=table_order):
         with path.open(newline="") as handle:
