@@ -14,6 +14,10 @@ from swarm_marl.engine import SwarmEngagement
 from swarm_marl.engine.control import check_action
 from swarm_marl.views.options import scenario_overrides
 
+AGENT_OF = {"commander": "commander_0", "adversary": "adversary_0"}
+"""The agent name of each side, in every multi-agent view (PettingZoo agents, TorchRL
+`group_map`)."""
+
 NUMPY_ACTION_DTYPES = (np.float16, np.float32, np.float64)
 """Accepted dtypes of a numpy action (lists become float64 when they hold floats)."""
 

@@ -104,6 +104,7 @@ from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.core.observation_layout import observation_bounds
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.views.common import (
+    AGENT_OF,
     ViewRenderer,
     build_engine,
     episode_info,
@@ -112,8 +113,8 @@ from swarm_marl.views.common import (
 )
 from swarm_marl.views.options import EXTERNAL
 
-COMMANDER, ADVERSARY = "commander_0", "adversary_0"
-SIDE_OF = {COMMANDER: "commander", ADVERSARY: "adversary"}
+COMMANDER, ADVERSARY = AGENT_OF["commander"], AGENT_OF["adversary"]
+SIDE_OF = {agent: side for side, agent in AGENT_OF.items()}
 STATE_FEATURES = 7  # per unit: x, y, cos θ, sin θ, v / v_max, ω / ω_max, alive
 
 
@@ -177,8 +178,7 @@ class SwarmEngagementEnv(ParallelEnv):
         )
         self.render_mode = render_mode
         self.max_cycles = self.engine.config.max_cycles
-        agent_of = {side: agent for agent, side in SIDE_OF.items()}
-        self.possible_agents = [agent_of[side] for side in self.engine.external_sides]
+        self.possible_agents = [AGENT_OF[side] for side in self.engine.external_sides]
         if not self.possible_agents:
             raise ConfigError("commander, adversary: at least one side must be 'external'")
         self.agents: list[str] = []

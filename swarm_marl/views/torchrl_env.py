@@ -10,6 +10,11 @@ inside the env), `commander` and `adversary` with `adversary="external"`. Per gr
 * `(group, "info", name)` (B, 1) int64: the PettingZoo infos of that agent (`groups` is
   the groups this side formed).
 
+`env.group_map` names the agents of each group, as TorchRL's `PettingZooWrapper` and
+`VmasEnv` do: `{"commander": ["commander_0"], "adversary": ["adversary_0"]}` with
+`adversary="external"`, `{"commander": ["commander_0"]}` with a scripted adversary (the
+groups `PettingZooWrapper(swarm_marl.parallel_env(...))` forms by default).
+
 At the root: `done`, `terminated`, `truncated` (B, 1) bool and the episode figures
 `("info", name)` (B,) int64: eliminated, leaked, lost, alive counts, and the
 commander's groups.
@@ -23,7 +28,8 @@ are honoured the same way. Partial resets go through `_reset`.
 Seeds: `set_seed(s)`, `reset(seed=s)` and the `seed=` argument take an integer in
 [0, 2**64) (int, numpy integer or 0-d integer tensor; `swarm_marl.core.rng.check_seed`)
 and seed environment i from (s, i) like every other view; `seed=None` (the default)
-starts from OS entropy. Actions: float16/32/64 tensors (see `swarm_marl.engine.control`).
+starts from OS entropy. Actions: float16/32/64 tensors (see `swarm_marl.engine.control`);
+one that requires grad (a policy run outside `torch.no_grad()`) is detached.
 
 `render(mode="rgb_array", env_index=0)` draws one environment (an (H, W, 3) uint8
 array), for `torchrl.record.PixelRenderTransform` and `VideoRecorder`.
@@ -51,8 +57,8 @@ from swarm_marl.config import ConfigError
 from swarm_marl.core.observation_layout import observation_bounds
 from swarm_marl.core.sides import SIDES
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.views.common import AGENT_OF, build_engine, optional_seed
 from swarm_marl.views.common import INFO_KEYS as GROUP_INFO_KEYS
-from swarm_marl.views.common import build_engine, optional_seed
 from swarm_marl.views.options import EXTERNAL
 
 INFO_KEYS = ("eliminated", "leaked", "lost", "commander_alive", "adversary_alive", "groups")
@@ -99,6 +105,12 @@ class SwarmTorchRLEnv(EnvBase):
         self._done = torch.zeros(num_envs, dtype=torch.bool, device=self.device)  # (B,)
         self._last: TensorDictBase | None = None  # (B,) last output: what done envs repeat
         self._frames = None  # FrameRenderer, built on the first render()
+
+    @property
+    def group_map(self) -> dict[str, list[str]]:
+        """Group name -> its agents' names, one group per acting side (TorchRL's
+        multi-agent `group_map`, e.g. `for group, agents in env.group_map.items()`)."""
+        return {side: [AGENT_OF[side]] for side in self.acting_sides}
 
     def _make_specs(self) -> None:
         low, high = observation_bounds(self.engine.config)
@@ -200,8 +212,8 @@ class SwarmTorchRLEnv(EnvBase):
             frozen |= ~partial.reshape(b, -1).any(-1).to(self.device)
         if bool(frozen.all()):  # nothing to simulate
             return self._with_rewards(self._last_output().clone(), None, None)
-        actions = {
-            side: tensordict.get((side, "action"))[:, 0].to(self.device)
+        actions = {  # detached: a policy run outside no_grad hands over actions with grad
+            side: tensordict.get((side, "action"))[:, 0].detach().to(self.device)
             for side in self.acting_sides
         }
         saved = None
