@@ -7,7 +7,9 @@ builder takes `side` (`commander` or `adversary`).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import logging
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any
 
 import torch
@@ -330,9 +332,34 @@ def prior_batch_size(agent: AgentConfig) -> int:
     return round(agent.replay.batch_size * agent.prior.ratio) if agent.prior.source != "none" else 0
 
 
+@contextmanager
+def _torchrl_warnings_only() -> Iterator[None]:
+    """TorchRL's logger passes only WARNING and above while the block runs (its INFO lines
+    go to stdout with ANSI colour codes, into the training logs)."""
+    logger = logging.getLogger("torchrl")
+
+    def warnings_only(record: logging.LogRecord) -> bool:
+        return record.levelno >= logging.WARNING
+
+    logger.addFilter(warnings_only)
+    try:
+        yield
+    finally:
+        logger.removeFilter(warnings_only)
+
+
+class QuietLazyTensorStorage(LazyTensorStorage):
+    """`LazyTensorStorage` without TorchRL's INFO line `Initialized LazyTensorStorage with
+    torch.Size([...]) shape` when the first write allocates it; its warnings still show."""
+
+    def _init(self, data: Any) -> Any:
+        with _torchrl_warnings_only():
+            return super()._init(data)
+
+
 def make_replay_buffer(agent: AgentConfig, device: str = "cpu") -> TensorDictReplayBuffer:
     return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(agent.replay.size, device=device),
+        storage=QuietLazyTensorStorage(agent.replay.size, device=device),
         batch_size=online_batch_size(agent),
     )
 
