@@ -14,7 +14,9 @@ from rich.markup import escape
 from swarm_marl.cli.commands import COMMANDS, console
 from swarm_marl.cli.parser import build_parser
 from swarm_marl.config import ConfigError
-from swarm_marl.files import FileWriteError
+from swarm_marl.files import FileWriteError, describe_file_error
+from swarm_marl.selfplay.payoff import PayoffTableError
+from swarm_marl.selfplay.state import RunStateError
 from swarm_marl.train.checkpoint import CheckpointError
 from swarm_marl.train.run_folder import RunFolderError
 
@@ -24,7 +26,10 @@ def _report(kind: str, exc: BaseException) -> None:
 
     Messages quote user text (keys, paths, names), so they are escaped for rich.
     """
-    lines = str(exc).splitlines() or [type(exc).__name__]
+    text = str(exc)
+    if isinstance(exc, OSError) and not isinstance(exc, FileWriteError):
+        text = describe_file_error(exc)  # `file: cause (remedy)`, not `[Errno 28] ...`
+    lines = text.splitlines() or [type(exc).__name__]
     if len(lines) == 1:
         console.print(f"[red]{kind}:[/red] {escape(lines[0])}", soft_wrap=True)
         return
@@ -51,7 +56,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 REPORTED_ERRORS = (  # (exception, label, exit code), first match wins
+    (RunStateError, "run state error", 2),  # a ConfigError: before it
     (ConfigError, "configuration error", 2),
+    (PayoffTableError, "payoff table error", 2),
     (CheckpointError, "checkpoint error", 2),
     (RunFolderError, "run folder error", 2),
     (FileWriteError, "write error", 1),

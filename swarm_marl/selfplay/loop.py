@@ -368,7 +368,9 @@ class SelfPlayRun:
             yield job, Path(executor(job))
 
     def _run_all(self, planned: Sequence[jobs.Job]) -> Iterator[tuple[jobs.Job, Path, bool]]:
-        """`(job, output, ran)` for every planned job; recorded ones are not run again.
+        """`(job, output, ran)` for every planned job; recorded ones are not run again,
+        but for a payoff job whose output file is gone (deleted with its row of
+        `payoff.csv`): that one runs again.
 
         The pending jobs are independent: they go to the job map together, which yields
         each as it completes (the local default runs them one by one, lazily, so the
@@ -376,7 +378,8 @@ class SelfPlayRun:
         """
         pending = []
         for job in planned:
-            if self.state.recorded(job):
+            lost = job.kind == "payoff" and not Path(job.output).is_file()
+            if self.state.recorded(job) and not lost:
                 yield job, Path(job.output), False
             else:
                 pending.append(job)

@@ -65,6 +65,12 @@ class PayoffTableError(RuntimeError):
     """A payoff table that cannot be read or an update that cannot be applied."""
 
 
+REMEDY_ROW = "fix or delete that line (a missing row is filled in again on the next run)"
+"""What to do about an unreadable row: a self-play run reads a missing row back from its
+job file under `jobs/payoff/` (or plays it again), a tournament plays it again."""
+REMEDY_FILE = "fix the header or delete the file (its rows are filled in again on the next run)"
+
+
 @dataclass(frozen=True)
 class PayoffEntry:
     """Evaluation figures of one commander against one adversary."""
@@ -284,7 +290,8 @@ class PayoffTable:
         header = tuple(next(csv.reader([lines[0]]), []))
         if header not in (COLUMNS, LEGACY_COLUMNS):
             raise PayoffTableError(
-                f"{table.path}: header {list(header)} is not the payoff header {list(COLUMNS)}"
+                f"{table.path}, line 1: header {list(header)} is not the payoff header "
+                f"{list(COLUMNS)}; {REMEDY_FILE}"
             )
         last = len(lines)
         for number, line in enumerate(lines[1:], start=2):
@@ -298,7 +305,9 @@ class PayoffTable:
                     entry = PayoffEntry.from_row(next(csv.reader([line])), header)
                 except (ValueError, csv.Error) as exc:
                     if number != last:
-                        raise PayoffTableError(f"{table.path}, line {number}: {exc}") from None
+                        raise PayoffTableError(
+                            f"{table.path}, line {number}: {exc}; {REMEDY_ROW}"
+                        ) from None
                     torn_reason = str(exc)
             if torn_reason is not None:
                 warnings.warn(
@@ -310,8 +319,8 @@ class PayoffTable:
                 break
             if entry.pair in table._entries:
                 raise PayoffTableError(
-                    f"{table.path}, line {number}: pair {entry.pair} appears twice; "
-                    "combine tables with PayoffTable.merge instead of concatenating files"
+                    f"{table.path}, line {number}: pair {entry.pair} appears twice (tables "
+                    f"combine with PayoffTable.merge, not by concatenating files); {REMEDY_ROW}"
                 )
             table._entries[entry.pair] = entry
         return table

@@ -38,6 +38,39 @@ def check_resume(run_dir: str | Path, *, resume: bool) -> None:
         )
 
 
+class RunStateError(ConfigError):
+    """A `selfplay_state.json` that cannot be used; the message names the file."""
+
+
+_DAMAGED = (
+    "it is only ever replaced whole, so it was edited or damaged: restore it from a "
+    "backup, or start the run again in a new folder"
+)
+
+
+def read_state(path: Path) -> dict[str, Any]:
+    """The state file at `path`, checked: a JSON object of this format whose `completed`
+    is an object (anything else is a `RunStateError` naming the file)."""
+    try:
+        data = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise RunStateError(
+            f"{path}: not a self-play state file (not UTF-8 text); {_DAMAGED}"
+        ) from None
+    except json.JSONDecodeError as exc:
+        raise RunStateError(
+            f"{path}: not a self-play state file (invalid JSON at line {exc.lineno}, column "
+            f"{exc.colno}: {exc.msg}); {_DAMAGED}"
+        ) from None
+    if not isinstance(data, dict) or data.get("format") != STATE_FORMAT:
+        raise RunStateError(f"{path}: not a self-play state file (no format {STATE_FORMAT!r})")
+    if not isinstance(data.get("completed"), dict):
+        raise RunStateError(
+            f"{path}: not a self-play state file (`completed` is not an object); {_DAMAGED}"
+        )
+    return data
+
+
 class RunState:
     """The completed jobs and steps of the run in `root`, saved after each record."""
 
@@ -45,12 +78,8 @@ class RunState:
         self.root = root
         self.path = root / STATE_FILE
         self.data: dict[str, Any] = (
-            json.loads(self.path.read_text())
-            if resume
-            else {"format": STATE_FORMAT, "completed": {}}
+            read_state(self.path) if resume else {"format": STATE_FORMAT, "completed": {}}
         )
-        if self.data.get("format") != STATE_FORMAT:
-            raise ConfigError(f"{self.path}: not a self-play state file")
 
     def save(self) -> None:
         atomic_write_text(self.path, json.dumps(self.data, indent=1) + "\n")
@@ -97,7 +126,9 @@ __all__ = [
     "STATE_FILE",
     "STATE_FORMAT",
     "RunState",
+    "RunStateError",
     "check_resume",
     "package_versions",
+    "read_state",
     "write_header",
 ]
