@@ -14,9 +14,57 @@ from pydantic import BaseModel, ValidationError
 from swarm_marl.config.schema import ScenarioConfig, safe_name
 from swarm_marl.paths import available_names, resolve_config_path
 
+MAX_ALIASED_NODES = 10_000
+"""The most nodes that aliases (`*name`) may repeat in one document, counted expanded (an
+alias of a node holding aliases repeats all they repeat). Shipped configs use no aliases;
+the limit stops an alias bomb (nested aliases that double at every level) while the
+document is read, before it costs memory."""
+
+
+class YAMLRefusedError(yaml.YAMLError):
+    """A YAML document refused before it is built: a recursive alias, aliases that
+    repeat more than `MAX_ALIASED_NODES` nodes, or nesting too deep to read."""
+
 
 class _Loader(yaml.SafeLoader):
-    """YAML 1.1's safe loader, reading `1e-4` (no dot) as a float as YAML 1.2 does."""
+    """YAML 1.1's safe loader, reading `1e-4` (no dot) as a float as YAML 1.2 does, and
+    refusing recursive aliases and alias bombs (`YAMLRefusedError`)."""
+
+    def __init__(self, stream: Any) -> None:
+        super().__init__(stream)
+        self._open_anchors: set[str] = set()  # anchors of nodes still being composed
+        self._sizes: dict[int, int] = {}  # id(node) -> its node count, aliases expanded
+        self._aliased = 0  # nodes repeated by aliases so far
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            line = event.start_mark.line + 1
+            if event.anchor in self._open_anchors:
+                raise YAMLRefusedError(
+                    f"line {line}: alias *{event.anchor} refers to a node that contains it "
+                    "(recursive aliases are not allowed)"
+                )
+            node = super().compose_node(parent, index)  # an undefined alias: PyYAML's error
+            self._aliased += self._sizes[id(node)]
+            if self._aliased > MAX_ALIASED_NODES:
+                raise YAMLRefusedError(
+                    f"line {line}: aliases repeat more than {MAX_ALIASED_NODES} nodes (an "
+                    "alias bomb?); write the values out instead of aliasing them"
+                )
+            return node
+        anchor = self.peek_event().anchor
+        if anchor is not None:
+            self._open_anchors.add(anchor)
+        node = super().compose_node(parent, index)
+        self._open_anchors.discard(anchor)
+        children: list[Any] = []
+        if isinstance(node, yaml.SequenceNode):
+            children = node.value
+        elif isinstance(node, yaml.MappingNode):
+            children = [part for pair in node.value for part in pair]
+        self._sizes[id(node)] = 1 + sum(self._sizes[id(child)] for child in children)
+        return node
 
 
 _Loader.add_implicit_resolver(
@@ -28,19 +76,34 @@ _Loader.add_implicit_resolver(
 
 def load_yaml_text(text: str) -> Any:
     """Parse YAML (config files and `--set` values) with `_Loader`."""
-    return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+    try:
+        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+    except RecursionError:
+        raise YAMLRefusedError("nested too deeply to read") from None
 
 
 class ConfigError(ValueError):
     """A configuration problem; the message names the key and what is allowed."""
 
 
+def describe_yaml_error(exc: yaml.YAMLError) -> str:
+    """A YAML error on one line: `line L, column C: problem` (PyYAML's spans several)."""
+    if isinstance(exc, yaml.MarkedYAMLError) and exc.problem:
+        mark = exc.problem_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        context = f" ({exc.context})" if exc.context else ""
+        return f"{where}{exc.problem}{context}"
+    return " ".join(str(exc).split())
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
     """Read a YAML mapping, with a clear error for anything else."""
     try:
         data = load_yaml_text(path.read_text())
+    except YAMLRefusedError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+        raise ConfigError(f"{path}: not valid YAML: {describe_yaml_error(exc)}") from exc
     except (OSError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: cannot be read ({exc})") from exc
     if data is None:
@@ -59,7 +122,8 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     try:
         value = load_yaml_text(raw) if raw.strip() else None
     except yaml.YAMLError as exc:
-        raise ConfigError(f"override {text!r}: value is not valid YAML: {exc}") from exc
+        message = describe_yaml_error(exc)
+        raise ConfigError(f"override {text!r}: value is not valid YAML: {message}") from exc
     return key.split("."), value
 
 

@@ -128,13 +128,30 @@ class Section(BaseModel):
         return data
 
 
+MAX_MAP_SIZE = 1e7
+"""Largest map width and height in metres (10,000 km; shipped maps are 5 to 50 km). The
+engine computes in float32 and scales squared distances by the map size (the attacker
+mixture's spread in metres needs width**2), so far larger maps overflow to inf / NaN."""
+
+
 class MapConfig(Section):
     """Rectangular map centred on the origin: x in [-width/2, width/2], same for y."""
 
     width: PositiveFloat = 5000.0
+    """In (0, 1e7] metres (`MAX_MAP_SIZE`), as `height`."""
     height: PositiveFloat = 5000.0
     out_of_bounds_margin: NonNegativeFloat = 500.0
     """Units farther than this outside the map are removed (counted as `exited`)."""
+
+    @field_validator("width", "height")
+    @classmethod
+    def _sane_size(cls, value: float) -> float:
+        if value > MAX_MAP_SIZE:
+            raise ValueError(
+                "must lie in (0, 1e7] metres (10,000 km): the engine computes in float32, "
+                "and larger maps overflow it"
+            )
+        return value
 
     @property
     def half_extent(self) -> tuple[float, float]:

@@ -13,7 +13,8 @@ integer mixer. Consequences:
 Seeds (one rule for the engine and every environment view, `check_seed`): an integral
 value - a Python int, a numpy integer, or a 0-d integer array or tensor - in
 [0, 2**64). Booleans, floats and anything else are a TypeError, values outside the
-range a ValueError; nothing wraps around.
+range a ValueError; nothing wraps around. Config seeds that further seeds are derived
+from by adding offsets lie in [0, 2**63) (`RUN_SEED_LIMIT`), so that those stay valid.
 """
 
 from __future__ import annotations
@@ -28,7 +29,15 @@ import torch
 MASK32 = 0xFFFFFFFF
 GOLDEN = 0x9E3779B9
 SEED_LIMIT = 2**64
-"""Seeds lie in [0, SEED_LIMIT): every bit of a 64-bit seed reaches the stream keys."""
+"""Seeds lie in [0, SEED_LIMIT): every bit of a 64-bit seed reaches the stream keys.
+`torch.manual_seed` takes the same range (a larger value: `ValueError: Overflow when
+unpacking long long`)."""
+RUN_SEED_LIMIT = 2**63
+"""A config seed that others are derived from lies in [0, RUN_SEED_LIMIT): a training
+run's `seed` (it seeds torch and its environments with `seed + frames` and
+`seed + 1_000_003 + stage`, plus `7919 * scenario index` in a mixed stage) and, through
+it, a self-play run's best responses. The headroom of 2**63 keeps every derived seed
+below SEED_LIMIT; nothing wraps around."""
 
 Seed = int | np.integer | np.ndarray | torch.Tensor
 """What `check_seed` accepts (arrays and tensors: 0-d, integer dtype)."""

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator, model_validator
+from pydantic_core import PydanticCustomError
 
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.cluster import RayConfig
@@ -29,6 +30,7 @@ from swarm_marl.config.schema import (
     Section,
     safe_name,
 )
+from swarm_marl.core.rng import RUN_SEED_LIMIT, SEED_LIMIT
 from swarm_marl.core.sides import SIDES
 from swarm_marl.paths import resolve_config_path
 from swarm_marl.selfplay.league import league_agents
@@ -36,6 +38,15 @@ from swarm_marl.selfplay.solvers import TRAINING_TARGETS
 from swarm_marl.train.config import load_run_config
 
 ALL_STRATEGIES = "all"
+SEEDS_PER_GENERATION = 1000
+"""Best responses of generation g train with `seed + 1000 * g` plus an offset below 1000
+(`selfplay.plan`: the role, a league agent; `selfplay.exploitability`: `1000 * (g + 1) +
+500 + role`), run seeds that must stay below 2**63 (`swarm_marl.core.rng.RUN_SEED_LIMIT`)."""
+
+
+def seed_limit(generations: int) -> int:
+    """The largest self-play `seed` plus one: every derived run seed stays below 2**63."""
+    return RUN_SEED_LIMIT - SEEDS_PER_GENERATION * (generations + 1)
 
 
 class JobsRayConfig(RayConfig):
@@ -133,9 +144,11 @@ class SelfPlayConfig(Section):
     """Scenario overrides for payoff evaluations and every scenario of the training stages."""
     payoff_episodes: PositiveInt = 32
     """Episodes per payoff entry (one batched engine: environments 0..N-1 of `eval_seed`)."""
-    eval_seed: Annotated[int, Field(ge=0)] = 12_345
-    seed: Annotated[int, Field(ge=0)] = 0
-    """Base seed of the best responses (each job derives its own)."""
+    eval_seed: int = 12_345
+    """Engine seed of every payoff entry (environments 0..N-1 of it): in [0, 2**64)."""
+    seed: int = 0
+    """Base seed of the best responses (each job derives its own, see `seed_limit`): in
+    [0, 2**63 - 1000 * (generations + 1))."""
     exploitability_frames: Annotated[int, Field(ge=0)] = 0
     """Frames of the fresh best responses that bound each generation's exploitability from
     below (0: none; the bounds from the payoff table are written every generation)."""
@@ -164,6 +177,26 @@ class SelfPlayConfig(Section):
         if len(set(value)) != len(value):
             raise ValueError(f"anchors repeat a strategy: {value}")
         return value
+
+    @field_validator("eval_seed")
+    @classmethod
+    def _engine_seed(cls, value: int) -> int:
+        if not 0 <= value < SEED_LIMIT:
+            raise ValueError("must lie in [0, 2**64) (an engine seed)")
+        return value
+
+    @model_validator(mode="after")
+    def _derived_seeds_in_range(self) -> SelfPlayConfig:
+        limit = seed_limit(self.generations)
+        if not 0 <= self.seed < limit:
+            raise PydanticCustomError(  # reported under `seed` (see format_validation_error)
+                "seed_range",
+                f"must lie in [0, 2**63 - 1000 * (generations + 1)) = [0, {limit}) with "
+                f"{self.generations} generations: best responses train with seed + 1000 * "
+                "generation + an offset below 1000, run seeds below 2**63",
+                {"key": "seed", "value": self.seed},
+            )
+        return self
 
     @model_validator(mode="after")
     def _initial_commander_exists(self) -> SelfPlayConfig:
@@ -266,9 +299,11 @@ def _check_training_overrides(config: SelfPlayConfig) -> None:
 
 __all__ = [
     "RESUME_OVERRIDABLE",
+    "SEEDS_PER_GENERATION",
     "ExecutionConfig",
     "JobsRayConfig",
     "SelfPlayConfig",
     "load_saved_selfplay_config",
     "load_selfplay_config",
+    "seed_limit",
 ]

@@ -10,7 +10,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, model_validator
+import torch
+from pydantic import Field, field_validator, model_validator
 
 from swarm_marl.cluster import RayConfig
 from swarm_marl.config.loading import (
@@ -29,6 +30,7 @@ from swarm_marl.config.schema import (
     Section,
     safe_name,
 )
+from swarm_marl.core.rng import RUN_SEED_LIMIT
 from swarm_marl.paths import available_names, resolve_config_path
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
 from swarm_marl.sides.specs import parse_side_spec
@@ -250,13 +252,46 @@ class CurriculumConfig(Section):
     """Write an episode GIF every this many evaluations (0: only at the end)."""
 
 
+DEVICE_TYPES = ("cpu", "cuda", "mps")
+DEVICES_ALLOWED = "cpu, cuda, cuda:<index> or mps"
+
+
+def device_problem(device: str) -> str | None:
+    """Why `device` (a valid device name) cannot run here, or None when it can."""
+    parsed = torch.device(device)
+    if parsed.type == "cuda":
+        if not torch.cuda.is_available():
+            return "CUDA is not available here (torch.cuda.is_available() is False); use cpu"
+        count = torch.cuda.device_count()
+        if parsed.index is not None and parsed.index >= count:
+            return f"no CUDA device {parsed.index} here ({count} found: cuda:0..cuda:{count - 1})"
+    if parsed.type == "mps" and not torch.backends.mps.is_available():
+        return "MPS is not available here (torch.backends.mps.is_available() is False); use cpu"
+    return None
+
+
+def check_device(config: RunConfig, source: str) -> RunConfig:
+    """`config` if its device exists on this machine, else a ConfigError naming `device`.
+
+    Loading a config to run it checks this; a checkpoint's own config (another machine's
+    device, say) is only checked for the form of the name."""
+    problem = device_problem(config.device)
+    if problem is not None:
+        raise ConfigError(f"{source}: device: {problem} (got {config.device!r})")
+    return config
+
+
 class RunConfig(Section):
     """Everything a run needs; written to `<run>/config.yaml`."""
 
     agent: AgentConfig
     curriculum: CurriculumConfig
     seed: int = 0
+    """In [0, 2**63): the run derives the seeds of its environments from it (`seed +
+    frames`, `seed + 1_000_003 + stage`), which must stay below 2**64."""
     device: str = "cpu"
+    """`cpu`, `cuda`, `cuda:<index>` or `mps`; loading a config checks that it is there
+    (`check_device`)."""
     save_replay: bool = True
     """Keep the replay buffer in checkpoints (exact resume; larger files)."""
     checkpoint_every_frames: PositiveInt = 20_000
@@ -271,6 +306,27 @@ class RunConfig(Section):
     """Driver of the other side: `scripted:<name>`, `policy:<file or run folder>` or
     `pool:<folder>` (see `swarm_marl.sides.policies`); None: each scenario's scripted strategy
     (only when the commander learns)."""
+
+    @field_validator("seed")
+    @classmethod
+    def _seed_in_range(cls, value: int) -> int:
+        if not 0 <= value < RUN_SEED_LIMIT:
+            raise ValueError(
+                "must lie in [0, 2**63): the run derives further seeds from it (seed + "
+                "frames, seed + 1_000_003 + stage), and those must stay below 2**64"
+            )
+        return value
+
+    @field_validator("device")
+    @classmethod
+    def _known_device(cls, value: str) -> str:
+        try:
+            device = torch.device(value)
+        except (RuntimeError, ValueError):
+            device = None
+        if device is None or device.type not in DEVICE_TYPES:
+            raise ValueError(f"expected {DEVICES_ALLOWED}")
+        return value
 
     @model_validator(mode="after")
     def _opponent_fits_the_side(self) -> RunConfig:
@@ -352,7 +408,7 @@ def load_saved_run_config(run_dir: str | Path, overrides: list[str] | tuple = ()
     if not path.is_file():
         raise ConfigError(f"{run_dir}: no config.yaml there (not a run folder)")
     data = apply_overrides(read_yaml(path), _expand_shortcuts(overrides), RunConfig)
-    return validate_config(RunConfig, data, str(path))
+    return check_device(validate_config(RunConfig, data, str(path)), str(path))
 
 
 def free_exit_warning(config: RunConfig) -> str | None:
@@ -394,4 +450,5 @@ def load_run_config(
         "curriculum": _load_named("curricula", curriculum),
     }
     data = apply_overrides(data, _expand_shortcuts(overrides), RunConfig)
-    return validate_config(RunConfig, data, f"{curriculum} + {agent}")
+    source = f"{curriculum} + {agent}"
+    return check_device(validate_config(RunConfig, data, source), source)
