@@ -129,6 +129,7 @@ def test_shipped_agents_and_curricula_load(agent, curriculum):
 def test_a_self_play_config_is_not_a_training_curriculum():
     assert set(available_names("curricula")) - set(training_curricula()) == {
         "selfplay",
+        "selfplay_league",
         "selfplay_smoke",
     }
     with pytest.raises(ConfigError, match=r"a self-play config.*swarm-marl selfplay"):
