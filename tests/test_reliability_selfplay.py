@@ -179,3 +179,47 @@ def test_a_row_deleted_with_its_job_file_is_played_again(run_folder, config):
     assert calls == ["payoff/commander/g000|scripted:spread"]
     assert job_file.is_file()
     assert sorted(map(str, PayoffTable.load(run_folder).to_records())) == sorted(map(str, before))
+
+
+def test_a_damaged_payoff_job_file_is_played_again_when_its_row_is_gone(run_folder, config):
+    before = PayoffTable.load(run_folder).to_records()
+    pair = ("commander/g000", "scripted:spread")
+    _without(run_folder, pair)
+    job_file = run_folder / "jobs" / "payoff" / "commander_g000__scripted_spread.json"
+    job_file.write_text('{"commander": "commander/g000", "episodes"')  # torn JSON
+    calls: list[str] = []
+    run = SelfPlayRun(config, run_folder, resume=True, executor=_fake_payoff(calls))
+    try:
+        run.update_empirical_gamestate(0)
+    finally:
+        run.close()
+    assert calls == ["payoff/commander/g000|scripted:spread"]
+    assert jobs.read_entry(job_file).commander == "commander/g000"
+    assert sorted(map(str, PayoffTable.load(run_folder).to_records())) == sorted(map(str, before))
+
+
+def test_a_damaged_job_file_beside_its_row_leaves_the_bounds_to_the_row(run_folder, config):
+    job_file = run_folder / "jobs" / "payoff" / "commander_g000__scripted_spread.json"
+    job_file.write_text("{garbage")
+    run = SelfPlayRun(config, run_folder, resume=True, executor=_fake_payoff([]))
+    try:
+        run.update_meta_strategies(0)
+        run.update_exploitability(0)  # the row's mean and std stand in for its episodes
+    finally:
+        run.close()
+    assert (run_folder / "exploitability.csv").is_file()
+
+
+def test_a_damaged_meta_record_is_one_line_naming_it(run_folder, config):
+    from swarm_marl.selfplay.state import RunStateError  # the error under test
+
+    run = SelfPlayRun(config, run_folder, resume=True, executor=_fake_payoff([]))
+    try:
+        run.update_meta_strategies(0)
+        path = run_folder / "meta" / "g000.json"
+        path.write_text("{not json")
+        with pytest.raises(RunStateError, match=r"g000\.json: not a meta-game record") as info:
+            run.meta(0)
+        assert "\n" not in str(info.value) and "g000/meta" in str(info.value)
+    finally:
+        run.close()

@@ -102,7 +102,13 @@ from swarm_marl.selfplay.plan import best_response_job, best_response_run_config
 from swarm_marl.selfplay.plots import exploitability_plot, run_plots
 from swarm_marl.selfplay.pool import load_initial_commander, snapshot_best_response
 from swarm_marl.selfplay.ray_jobs import RayJobMap
-from swarm_marl.selfplay.state import STATE_FILE, RunState, check_resume, write_header
+from swarm_marl.selfplay.state import (
+    STATE_FILE,
+    RunState,
+    RunStateError,
+    check_resume,
+    write_header,
+)
 from swarm_marl.train.config import RunConfig, free_exit_warning
 
 
@@ -287,7 +293,15 @@ class SelfPlayRun:
 
     def meta(self, generation: int) -> Meta:
         """The recorded `meta/gNNN.json` of `generation`."""
-        return json.loads(self.paths.meta_path(generation).read_text())
+        path = self.paths.meta_path(generation)
+        try:
+            return json.loads(path.read_text())
+        except (ValueError, OSError) as exc:  # a damaged or missing file: one line
+            step = f"{generation_tag(generation)}/meta"
+            raise RunStateError(
+                f"{path}: not a meta-game record ({str(exc).splitlines()[0]}); delete it and "
+                f"the `{step}` entry of {STATE_FILE} to solve it again from payoff.csv"
+            ) from None
 
     # ------------------------------------------------------------------ 4. exploitability
     def update_exploitability(self, generation: int) -> None:
@@ -370,7 +384,7 @@ class SelfPlayRun:
     def _run_all(self, planned: Sequence[jobs.Job]) -> Iterator[tuple[jobs.Job, Path, bool]]:
         """`(job, output, ran)` for every planned job; recorded ones are not run again,
         but for a payoff job whose output file is gone (deleted with its row of
-        `payoff.csv`): that one runs again.
+        `payoff.csv`) or damaged: that one runs again.
 
         The pending jobs are independent: they go to the job map together, which yields
         each as it completes (the local default runs them one by one, lazily, so the
@@ -378,7 +392,7 @@ class SelfPlayRun:
         """
         pending = []
         for job in planned:
-            lost = job.kind == "payoff" and not Path(job.output).is_file()
+            lost = job.kind == "payoff" and not _readable_entry(job.output)
             if self.state.recorded(job) and not lost:
                 yield job, Path(job.output), False
             else:
@@ -404,6 +418,15 @@ class SelfPlayRun:
             f"interrupted during {escape(what)}; completed jobs are saved. Resume with: "
             f"swarm-marl selfplay --resume {escape(str(self.run_dir))}"
         )
+
+
+def _readable_entry(path: str | Path) -> bool:
+    """Whether a payoff job's output file holds an entry (a damaged one is played again)."""
+    try:
+        jobs.read_entry(path)
+    except (OSError, ValueError, TypeError, KeyError):  # JSONDecodeError is a ValueError
+        return False
+    return True
 
 
 def run_selfplay(

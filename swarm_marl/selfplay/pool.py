@@ -8,13 +8,11 @@ trained against, its seed and sha256.
 from __future__ import annotations
 
 import json
-import os
-import shutil
 from pathlib import Path
 from typing import Any
 
 from swarm_marl.config.loading import ConfigError
-from swarm_marl.files import atomic_write_text
+from swarm_marl.files import atomic_write_bytes, atomic_write_text
 from swarm_marl.selfplay import jobs
 from swarm_marl.selfplay.paths import RunPaths, policy_name
 from swarm_marl.sides.policy_files import POLICY_FORMAT, load_policy_file, read_safe, save_policy
@@ -37,10 +35,8 @@ def snapshot_best_response(
     returns its metadata."""
     run_dir = Path(job.output)
     target = paths.snapshot_path(role, generation, agent)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    tmp = target.with_suffix(".pt.partial")
-    shutil.copyfile(run_dir / "policy.pt", tmp)
-    os.replace(tmp, target)
+    # atomic: a full disk is one line naming the file and leaves no partial copy behind
+    atomic_write_bytes(target, (run_dir / "policy.pt").read_bytes())
     payload = load_policy_file(target)  # verifies the hash
     frames = int(load_checkpoint(run_dir / "checkpoint.pt")["frames"])
     info = {
@@ -71,7 +67,7 @@ def load_initial_commander(paths: RunPaths, source: str | Path) -> dict[str, Any
     target = paths.snapshot_path("commander", 0)
     target.parent.mkdir(parents=True, exist_ok=True)
     if read_safe(file, (POLICY_FORMAT,)).get("format") == POLICY_FORMAT:
-        shutil.copyfile(file, target)
+        atomic_write_bytes(target, file.read_bytes())
     else:  # pragma: no cover - checkpoints are converted by load_policy_file
         save_policy(target, payload["actor"], payload["agent"], payload["scenario"])
     info = {
