@@ -10,6 +10,7 @@ gives the sampling weights, otherwise every `*.pt` weighs the same.
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,13 +39,18 @@ class FrozenPolicy:
         try:
             scenario = ScenarioConfig.model_validate(payload["scenario"])
             network = payload["agent"].get("network", {})
-            self.network = ActorNetwork(
-                ObservationEncoder(scenario),
+            sizes = (
                 int(network.get("features", 1024)),
                 [int(h) for h in network.get("hidden", [500, 300, 100])],
                 scenario.action.action_size,
             )
+            # the stated sizes are checked against the stored tensors before anything is
+            # allocated: a file that states a huge network over small weights is refused
+            _check_stored_shapes(payload["actor"], scenario, sizes, source)
+            self.network = ActorNetwork(ObservationEncoder(scenario), *sizes)
             self.network.load_state_dict(payload["actor"])
+        except CheckpointError:
+            raise
         except (KeyError, RuntimeError, ValueError, TypeError) as exc:
             raise CheckpointError(
                 f"{source}: policy does not match this version's actor "
@@ -53,6 +59,7 @@ class FrozenPolicy:
         self.observation_size = observation_size(scenario)
         self.action_size = scenario.action.action_size
         self.network.to(device).eval().requires_grad_(False)
+        self._fitted: ScenarioConfig | None = None  # the last engine config checked
 
     @classmethod
     def load(cls, path: str | Path, device: torch.device | str = "cpu") -> FrozenPolicy:
@@ -74,11 +81,41 @@ class FrozenPolicy:
         return self.network(observation)
 
     def __call__(self, engine: DriverView) -> torch.Tensor:
-        """(B, A) actions on `engine`'s latest observation of the policy's side."""
+        """(B, A) actions on `engine`'s latest observation of the policy's side; a
+        scenario of other observation or action sizes is refused (`check_fits`)."""
+        if engine.config is not self._fitted:
+            self.check_fits(engine.config, self.side)
+            self._fitted = engine.config
         observation = engine.last_observations.get(self.side)
         if observation is None:
             observation = engine.observe()[self.side]
+        if observation.shape[-1] != self.observation_size:  # a config changed in place
+            self.check_fits(engine.config, self.side)
+            raise ConfigError(
+                f"{self.side}: policy {self.source} expects observations of "
+                f"{self.observation_size}, the engine gives {observation.shape[-1]}"
+            )
         return self.act(observation)
+
+
+def _check_stored_shapes(
+    actor: Mapping, scenario: ScenarioConfig, sizes: tuple, source: str
+) -> None:
+    """Refuse `actor` (a state dict) unless its tensors have the shapes of the network the
+    file states, checked on the meta device (no memory is allocated)."""
+    with torch.device("meta"):
+        expected = ActorNetwork(ObservationEncoder(scenario), *sizes).state_dict()
+    for name, tensor in expected.items():
+        stored = actor.get(name)
+        shape = tuple(stored.shape) if isinstance(stored, torch.Tensor) else None
+        if shape != tuple(tensor.shape):
+            features, hidden, _ = sizes
+            raise CheckpointError(
+                f"{source}: damaged policy file: its agent config states a network of "
+                f"features={features}, hidden={hidden}, but weight {name} has shape "
+                f"{shape if shape is not None else 'none'}, not {tuple(tensor.shape)}; "
+                "re-export the policy from its run folder"
+            )
 
 
 @dataclass(frozen=True)
@@ -107,24 +144,59 @@ def read_pool(folder: str | Path) -> list[PoolMember]:
         items = [(path.name, 1.0) for path in sorted(folder.glob("*.pt"))]
     members = []
     for name, weight in items:
-        if not weight >= 0 or weight == float("inf"):
-            raise ConfigError(f"{mixture_path}: weight of {name!r} must be finite and >= 0")
+        if not math.isfinite(weight) or weight < 0:
+            raise ConfigError(
+                f"{mixture_path}: weight of {name!r} is {weight!r}; weights must be finite and >= 0"
+            )
         if weight == 0:
             continue
-        spec = (
-            SideSpec("scripted", name.split(":", 1)[1])
-            if name.startswith("scripted:")
-            else SideSpec("policy", str(folder / name))
-        )
+        if name.startswith("scripted:"):
+            spec = SideSpec("scripted", name.split(":", 1)[1])
+        else:
+            spec = SideSpec("policy", str(_member_path(folder, name)))
         members.append(PoolMember(spec, weight))
     if not members:
         raise ConfigError(f"pool: {folder} has no member with a positive weight")
     return members
 
 
+def _member_path(folder: Path, name: str) -> Path:
+    """`folder / name`, refused unless it lies inside `folder` (no `..`, no absolute path,
+    no link leading out): a pool plays only the policies it holds."""
+    path = folder / name
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except ValueError:
+        raise ConfigError(
+            f"pool: member {name!r} lies outside the pool folder {folder}; copy the policy "
+            f"into {folder} and name it by its file name"
+        ) from None
+    return path
+
+
 def sampling_probabilities(members: Sequence[PoolMember]) -> torch.Tensor:
+    """The members' weights as probabilities: scaled by the largest first, so weights
+    near the float limit (whose sum would overflow) keep their ratios."""
     weights = torch.tensor([m.weight for m in members], dtype=torch.float64)
+    if not bool(torch.isfinite(weights).all()) or bool((weights < 0).any()):
+        raise ConfigError("pool: weights must be finite and >= 0")
+    largest = weights.max()
+    if not largest > 0:
+        raise ConfigError("pool: no member with a positive weight")
+    weights = weights / largest
     return weights / weights.sum()
+
+
+def snapshot_sha256(path: str | Path) -> str | None:
+    """The sha256 a self-play snapshot's metadata (`gNNN.json` beside `gNNN.pt`) records
+    for it, or None where there is no such record."""
+    info_path = Path(path).with_suffix(".json")
+    try:
+        info = json.loads(info_path.read_text())
+    except (OSError, ValueError):
+        return None
+    sha = info.get("sha256") if isinstance(info, dict) else None
+    return sha if isinstance(sha, str) else None
 
 
 class PolicyCache:
@@ -135,8 +207,18 @@ class PolicyCache:
         self._loaded: dict[str, FrozenPolicy] = {}
 
     def get(self, path: str) -> FrozenPolicy:
+        """The policy at `path`; a snapshot whose weights differ from the sha256 its
+        metadata records (a swapped member) is refused."""
         if path not in self._loaded:
-            self._loaded[path] = FrozenPolicy.load(path, self.device)
+            policy = FrozenPolicy.load(path, self.device)
+            recorded = snapshot_sha256(path)
+            if recorded is not None and recorded != policy.sha256:
+                raise CheckpointError(
+                    f"pool: member {path} is not the snapshot recorded in "
+                    f"{Path(path).with_suffix('.json')} (sha256 {policy.sha256[:12]}, "
+                    f"recorded {recorded[:12]}); restore the snapshot or remove both files"
+                )
+            self._loaded[path] = policy
         return self._loaded[path]
 
     def keep_only(self, paths: set[str]) -> None:
@@ -157,4 +239,5 @@ __all__ = [
     "parse_side_spec",
     "read_pool",
     "sampling_probabilities",
+    "snapshot_sha256",
 ]
