@@ -144,3 +144,26 @@ def test_a_pool_member_swapped_for_another_policy_is_refused(files, tmp_path):
     message = str(info.value)
     assert len(message.splitlines()) == 1
     assert message.startswith(f"pool: member {pool / 'g001.pt'} is not the snapshot recorded")
+
+
+def test_a_replay_buffer_larger_than_the_memory_is_refused_at_config_load(monkeypatch):
+    monkeypatch.setenv("SWARM_MARL_MEMORY_LIMIT_GB", "2")
+    load_run_config("quick", "td3_small", TINY)  # 100,000 rows: about 0.06 GB
+    with pytest.raises(ConfigError) as info:
+        load_run_config("quick", "td3_small", [*TINY, "agent.replay.size=100000000"])
+    assert str(info.value) == (
+        "quick + td3_small: agent.replay.size=100,000,000 needs at least 59.5 GB of replay "
+        "memory, over the limit of 2.0 GB on cpu; use a smaller agent.replay.size (or set "
+        "SWARM_MARL_MEMORY_LIMIT_GB)"
+    )
+
+
+def test_train_with_a_replay_buffer_larger_than_the_memory_is_one_line(
+    tmp_path, capsys, monkeypatch
+):
+    monkeypatch.setenv("SWARM_MARL_MEMORY_LIMIT_GB", "2")
+    run_dir = tmp_path / "run"
+    argv = ["train", "quick", "--agent", "td3_small", "--run-dir", str(run_dir)]
+    assert main([*argv, "--set", "agent.replay.size=1000000000"]) == 2
+    assert "agent.replay.size=1,000,000,000 needs at least" in _one_line(capsys)
+    assert not run_dir.exists()

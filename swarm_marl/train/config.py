@@ -7,6 +7,7 @@ the merged run config: `total_frames=20000`, `agent.optim.actor_lr=3e-4`, ...
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -30,6 +31,8 @@ from swarm_marl.config.schema import (
     Section,
     safe_name,
 )
+from swarm_marl.core.memory import MEMORY_LIMIT_ENV, memory_limit_bytes
+from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.core.rng import RUN_SEED_LIMIT
 from swarm_marl.paths import available_names, resolve_config_path
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file
@@ -281,6 +284,45 @@ def check_device(config: RunConfig, source: str) -> RunConfig:
     return config
 
 
+REPLAY_FLAG_BYTES = 3  # done, terminated, truncated: one byte each
+
+
+def replay_bytes(config: RunConfig) -> int:
+    """A lower bound of the replay buffer's bytes once full: `agent.replay.size` rows of
+    float32 observation and next observation, action and reward, and the done flags
+    (the largest observation of any stage's scenarios; TorchRL's own entries on top)."""
+    largest = 0
+    for stage in config.curriculum.stages:
+        for name in stage.scenarios:
+            try:
+                scenario = load_scenario(name, stage.overrides.get(name, []))
+            except ConfigError:
+                continue  # reported where the scenario is built
+            largest = max(largest, 2 * observation_size(scenario) + scenario.action.action_size)
+    return config.agent.replay.size * (4 * (largest + 1) + REPLAY_FLAG_BYTES)
+
+
+def check_replay_memory(config: RunConfig, source: str) -> RunConfig:
+    """`config` if its full replay buffer fits the memory limit of its device (the
+    engine's limit, `swarm_marl.core.memory`), else a ConfigError naming
+    `agent.replay.size`, the estimate and the limit. Off CPU only an explicit
+    `SWARM_MARL_MEMORY_LIMIT_GB` is checked: reading a GPU's memory would initialise
+    CUDA while the config loads (before collector workers start)."""
+    if torch.device(config.device).type != "cpu" and not os.environ.get(MEMORY_LIMIT_ENV):
+        return config
+    limit = memory_limit_bytes(config.device)
+    if limit is None:
+        return config
+    need = replay_bytes(config)
+    if need > limit:
+        raise ConfigError(
+            f"{source}: agent.replay.size={config.agent.replay.size:,} needs at least "
+            f"{need / 1e9:.1f} GB of replay memory, over the limit of {limit / 1e9:.1f} GB on "
+            f"{config.device}; use a smaller agent.replay.size (or set {MEMORY_LIMIT_ENV})"
+        )
+    return config
+
+
 class RunConfig(Section):
     """Everything a run needs; written to `<run>/config.yaml`."""
 
@@ -408,7 +450,8 @@ def load_saved_run_config(run_dir: str | Path, overrides: list[str] | tuple = ()
     if not path.is_file():
         raise ConfigError(f"{run_dir}: no config.yaml there (not a run folder)")
     data = apply_overrides(read_yaml(path), _expand_shortcuts(overrides), RunConfig)
-    return check_device(validate_config(RunConfig, data, str(path)), str(path))
+    config = check_device(validate_config(RunConfig, data, str(path)), str(path))
+    return check_replay_memory(config, str(path))
 
 
 def free_exit_warning(config: RunConfig) -> str | None:
@@ -451,4 +494,5 @@ def load_run_config(
     }
     data = apply_overrides(data, _expand_shortcuts(overrides), RunConfig)
     source = f"{curriculum} + {agent}"
-    return check_device(validate_config(RunConfig, data, source), source)
+    config = check_device(validate_config(RunConfig, data, source), source)
+    return check_replay_memory(config, source)
