@@ -23,6 +23,7 @@ from swarm_marl.sides.policies import FrozenPolicy, read_pool, sampling_probabil
 from swarm_marl.sides.policy_files import CheckpointError, save_policy, state_dict_hash
 from swarm_marl.train import load_run_config
 from swarm_marl.train.builders import make_actor
+from swarm_marl.train.run_folder import RunFolder, RunFolderError
 
 SCENARIO = "paper_easy"
 TINY = ["agent.network.features=16", "agent.network.hidden=[16]"]
@@ -167,3 +168,42 @@ def test_train_with_a_replay_buffer_larger_than_the_memory_is_one_line(
     assert main([*argv, "--set", "agent.replay.size=1000000000"]) == 2
     assert "agent.replay.size=1,000,000,000 needs at least" in _one_line(capsys)
     assert not run_dir.exists()
+
+
+def _finished_best_response(tmp_path: Path) -> Path:
+    root = tmp_path / "selfplay"
+    run_dir = root / "runs" / "g001-commander"
+    run_dir.mkdir(parents=True)
+    (root / "selfplay_state.json").write_text("{}")
+    for name in ("config.yaml", "checkpoint.pt", "policy.pt"):
+        (run_dir / name).write_text(name)
+    return run_dir
+
+
+def test_train_overwrite_into_a_selfplay_best_response_is_refused(tmp_path, capsys):
+    run_dir = _finished_best_response(tmp_path)
+    argv = ["train", "quick", "--agent", "td3_small", "--run-dir", str(run_dir), "--overwrite"]
+    assert main(argv) == 2
+    root = run_dir.parents[1]
+    out = capsys.readouterr()
+    assert "Traceback" not in out.out + out.err
+    assert (out.out + out.err).strip().splitlines()[-1] == (
+        f"run folder error: run folder {run_dir} belongs to the self-play run "
+        f"{root.resolve()} (selfplay_state.json); --overwrite would replace its run: train "
+        f"into another --run-dir, or continue the self-play with `swarm-marl selfplay "
+        f"--resume {root.resolve()}`"
+    )
+    assert (run_dir / "policy.pt").read_text() == "policy.pt"  # nothing lost
+
+
+def test_the_selfplay_run_itself_may_start_its_best_response_over(tmp_path):
+    run_dir = _finished_best_response(tmp_path)
+    RunFolder.open(run_dir, "overwrite", selfplay_job=True).close()
+    assert not (run_dir / "policy.pt").exists()
+
+
+def test_a_run_folder_inside_a_selfplay_run_is_not_cleared_by_overwrite(tmp_path):
+    run_dir = _finished_best_response(tmp_path)
+    with pytest.raises(RunFolderError, match="belongs to the self-play run"):
+        RunFolder.open(run_dir, "overwrite")
+    assert (run_dir / "checkpoint.pt").read_text() == "checkpoint.pt"

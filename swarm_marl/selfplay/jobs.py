@@ -40,6 +40,7 @@ from swarm_marl.selfplay.payoff import PayoffEntry
 from swarm_marl.sides.policies import POOL_WEIGHTS_FILE
 from swarm_marl.train.checkpoint import load_checkpoint
 from swarm_marl.train.config import RunConfig
+from swarm_marl.train.run_folder import RunFolder
 
 JobKind = Literal["best_response", "payoff", "train"]
 JOB_KINDS = ("best_response", "payoff", "train")
@@ -182,7 +183,7 @@ def _run_best_response(job: Job, console: Console) -> Path:
             shutil.copyfile(parent / replay, run_dir / replay)
         shutil.copyfile(parent / "checkpoint.pt", run_dir / "checkpoint.pt")
         resume = True
-    result = training.train(config, run_dir, resume=resume, overwrite=not resume, console=console)
+    result = _train_here(config, run_dir, resume, console)
     if result.interrupted:
         raise JobInterrupted(job, result.exit_code or 130)
     return run_dir
@@ -192,10 +193,18 @@ def _run_training(job: Job, console: Console) -> Path:
     run_dir = Path(job.output)
     config = validate_config(RunConfig, job.inputs["run_config"], job.name)
     resume = (run_dir / "checkpoint.pt").is_file()
-    result = training.train(config, run_dir, resume=resume, overwrite=not resume, console=console)
+    result = _train_here(config, run_dir, resume, console)
     if result.interrupted:
         raise JobInterrupted(job, result.exit_code or 130)
     return run_dir
+
+
+def _train_here(config: RunConfig, run_dir: Path, resume: bool, console: Console):
+    """Train into a job's folder; a fresh job starts the folder over (a run folder refuses
+    --overwrite inside a self-play run to everyone else)."""
+    if not resume:
+        RunFolder.open(run_dir, "overwrite", selfplay_job=True).close()
+    return training.train(config, run_dir, resume=resume, console=console)
 
 
 def _run_payoff(job: Job) -> Path:

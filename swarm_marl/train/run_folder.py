@@ -5,7 +5,9 @@
 * `RunFolder.open(path, mode)` takes an exclusive lock (`.lock`, released by the OS
   when the process dies, so `kill -9` never leaves a stale lock) and checks the folder
   suits the mode: `new` refuses a folder that holds a run, `resume` needs one,
-  `overwrite` deletes the run's files first.
+  `overwrite` deletes the run's files first, except in a self-play run's folder (a
+  best response the self-play run snapshots and resumes): only its own jobs start those
+  over (`selfplay_job=True`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ RUN_FILES = ("config.yaml", "metrics.csv", "checkpoint.pt", "policy.pt", "reward
 RUN_GLOBS = ("replay-*.pt", ".*.tmp*")
 RUN_FOLDERS = ("episodes", "tensorboard")
 LOCK_NAME = ".lock"
+SELFPLAY_STATE = "selfplay_state.json"  # `swarm_marl.selfplay.loop.STATE_FILE` (a layer up)
 
 Mode = Literal["new", "resume", "overwrite"]
 
@@ -55,6 +58,16 @@ def default_run_dir(curriculum: str, agent: str, seed: int, root: str | Path = "
     raise RunFolderError(f"no free run folder name under {root} for {stem}")
 
 
+def selfplay_root(path: Path) -> Path | None:
+    """The self-play run folder `path` lies in (itself or a parent holding
+    `selfplay_state.json`), or None."""
+    resolved = path.resolve()
+    for folder in (resolved, *resolved.parents):
+        if (folder / SELFPLAY_STATE).is_file():
+            return folder
+    return None
+
+
 def holds_a_run(path: Path) -> bool:
     """True when `path` has files a training run writes."""
     return any((path / name).exists() for name in (*RUN_FILES, *RUN_FOLDERS))
@@ -68,7 +81,9 @@ class RunFolder:
         self._handle = handle
 
     @classmethod
-    def open(cls, path: str | Path, mode: Mode = "new") -> RunFolder:
+    def open(cls, path: str | Path, mode: Mode = "new", *, selfplay_job: bool = False) -> RunFolder:
+        """Lock `path` and check it suits `mode`; `selfplay_job`: the caller is the
+        self-play run the folder belongs to, which may start its own runs over."""
         path = Path(path)
         if path.exists() and not path.is_dir():
             raise RunFolderError(f"run folder {path} is a file, not a folder")
@@ -88,6 +103,14 @@ class RunFolder:
                     f"`swarm-marl train --resume {path}`, or start it over with --overwrite"
                 )
             if mode == "overwrite":
+                root = None if selfplay_job else selfplay_root(path)
+                if root is not None and holds_a_run(path):
+                    raise RunFolderError(
+                        f"run folder {path} belongs to the self-play run {root} "
+                        f"({SELFPLAY_STATE}); --overwrite would replace its run: train "
+                        f"into another --run-dir, or continue the self-play with "
+                        f"`swarm-marl selfplay --resume {root}`"
+                    )
                 folder._clear()
         except BaseException:
             folder.close()
@@ -133,4 +156,4 @@ class RunFolder:
         self.close()
 
 
-__all__ = ["RunFolder", "RunFolderError", "default_run_dir", "holds_a_run"]
+__all__ = ["RunFolder", "RunFolderError", "default_run_dir", "holds_a_run", "selfplay_root"]
