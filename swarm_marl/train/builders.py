@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
+from datetime import timedelta
 from typing import Any
 
 import torch
@@ -144,6 +145,10 @@ def make_exploration(
         annealing_num_steps=cfg.annealing_frames,
         action_key=action,
     )
+
+
+WEIGHT_SYNC_TIMEOUT = timedelta(minutes=10)
+"""How long the learner waits for Ray collector workers to join its weight-sync group."""
 
 
 def make_collector(
@@ -294,6 +299,12 @@ def _make_ray_collector(
     require_ray("collector.backend=ray")
     # after require_ray: TorchRL's distributed collectors need the optional `ray` extra
     from torchrl.collectors.distributed import RayCollector
+    from torchrl.weight_update import _ray as ray_weight_sync  # the same optional extra
+
+    # TorchRL 0.15 gives every Ray worker 60 s to join the learner's weight-sync group
+    # (a module constant, read when the learner connects); on a loaded machine the
+    # workers start slower than that and the run failed with a DistStoreError.
+    ray_weight_sync._DIST_TIMEOUT = max(ray_weight_sync._DIST_TIMEOUT, WEIGHT_SYNC_TIMEOUT)
 
     connect(ray, "collector.backend=ray")
     cfg = agent.collector

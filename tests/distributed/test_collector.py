@@ -61,6 +61,10 @@ def test_a_tiny_training_run_collects_with_ray_workers(ray_instance, tmp_path, m
     assert shapes == [(2, 4, 4)] * 3  # (workers, envs per worker, steps)
     metrics = read_metrics(tmp_path / "run" / "metrics.csv")
     assert metrics["perf/fps"] and (tmp_path / "run" / "policy.pt").is_file()
+    # TorchRL's 60 s for the workers to join the weight sync was too short under load
+    from torchrl.weight_update import _ray as ray_weight_sync
+
+    assert ray_weight_sync._DIST_TIMEOUT >= builders.WEIGHT_SYNC_TIMEOUT
 
 
 def test_weights_reach_the_workers_after_an_update(ray_instance):
