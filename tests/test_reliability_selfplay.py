@@ -223,3 +223,26 @@ def test_a_damaged_meta_record_is_one_line_naming_it(run_folder, config):
         assert "\n" not in str(info.value) and "g000/meta" in str(info.value)
     finally:
         run.close()
+
+
+def test_sigterm_outside_training_prints_how_to_resume_and_exits_143(run_folder, config):
+    import os
+    import signal
+
+    from rich.console import Console  # the run's console, recorded
+
+    def terminated_job(job: jobs.Job) -> Path:
+        os.kill(os.getpid(), signal.SIGTERM)  # e.g. `docker stop` during a payoff entry
+        raise AssertionError("SIGTERM did not stop the job")
+
+    console = Console(record=True, width=300)
+    run = SelfPlayRun(config, run_folder, resume=True, console=console, executor=terminated_job)
+    before = signal.getsignal(signal.SIGTERM)
+    try:
+        assert run.run() == 143
+    finally:
+        run.close()
+    text = console.export_text()
+    assert "interrupted during the current job" in text and "--resume" in text
+    assert signal.getsignal(signal.SIGTERM) == before  # the handler is put back
+    assert len(PayoffTable.load(run_folder)) == 2  # what was recorded stays

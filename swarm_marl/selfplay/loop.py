@@ -61,6 +61,8 @@ from __future__ import annotations
 
 import contextlib
 import json
+import signal
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -155,14 +157,18 @@ class SelfPlayRun:
             self.state.save()
         self._warn_free_exits()
         try:
-            for generation in range(config.generations):
-                self.iteration(generation)
+            with _sigterm_raises():  # a training job installs its own handler meanwhile
+                for generation in range(config.generations):
+                    self.iteration(generation)
         except jobs.JobInterrupted as stop:
             self._interrupted(stop.job.name)
             return stop.exit_code
         except KeyboardInterrupt:
             self._interrupted("the current job")
             return 130
+        except Terminated:
+            self._interrupted("the current job")
+            return 128 + signal.SIGTERM
         self._log(config.generations - 1, f"done; run folder {escape(str(self.run_dir))}")
         return 0
 
@@ -418,6 +424,29 @@ class SelfPlayRun:
             f"interrupted during {escape(what)}; completed jobs are saved. Resume with: "
             f"swarm-marl selfplay --resume {escape(str(self.run_dir))}"
         )
+
+
+class Terminated(Exception):  # noqa: N818  (a stop request, not a failure)
+    """SIGTERM outside a training job (a payoff entry, a meta-game): the run stops there."""
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[None]:
+    """SIGTERM raises `Terminated` (in the main thread; elsewhere nothing changes), so a
+    stop between or during payoff jobs prints how to resume, as Ctrl-C does. Every job
+    and step is recorded when it completes, so nothing completed is lost."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum, frame):
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _readable_entry(path: str | Path) -> bool:
