@@ -82,7 +82,7 @@ from swarm_marl.train.metrics import (
 from swarm_marl.train.policy import PolicyAgent
 from swarm_marl.train.prior import TeacherLabels, collect_prior, prior_policy
 from swarm_marl.train.run_evaluation import evaluate, evaluate_baselines, write_gifs
-from swarm_marl.train.run_folder import RunFolder
+from swarm_marl.train.run_folder import RunFolder, RunFolderError
 from swarm_marl.train.stopping import StopRequest, ignore_interrupts_in_worker
 from swarm_marl.train.transitions import replay_rows
 
@@ -135,6 +135,20 @@ def _worker_env(*args, **kwargs):
     if multiprocessing.parent_process() is not None:
         ignore_interrupts_in_worker()
     return builders.make_env(*args, **kwargs)
+
+
+def _is_worker_death(exc: BaseException) -> bool:
+    """A Ray collector actor that died (killed, out of memory, node lost), or the gloo
+    weight-sync group it left behind; checked by name, so Ray stays optional."""
+    module = type(exc).__module__ or ""
+    if module.startswith("ray") and type(exc).__name__ in (
+        "ActorDiedError",
+        "RayActorError",
+        "ActorUnavailableError",
+        "NodeDiedError",
+    ):
+        return True
+    return isinstance(exc, RuntimeError) and "gloo" in str(exc).lower()
 
 
 class TrainingRun:
@@ -507,7 +521,17 @@ class TrainingRun:
             batches = iter(collector)
             while not (stage_changed or stop.requested):
                 tick = time.perf_counter()
-                batch = next(batches, None)
+                try:
+                    batch = next(batches, None)
+                except Exception as exc:
+                    if not _is_worker_death(exc):
+                        raise
+                    raise RunFolderError(
+                        f"a collector worker died ({type(exc).__name__}: "
+                        f"{str(exc).splitlines()[0] if str(exc) else 'no message'}); the last "
+                        f"checkpoint is kept: resume with `swarm-marl train --resume "
+                        f"{self.run_dir}`"
+                    ) from None
                 self.timing["collect"] += time.perf_counter() - tick
                 if batch is None:
                     break
