@@ -37,16 +37,6 @@ Meta = dict[str, Any]
 """One generation's `meta/gNNN.json`."""
 
 
-def pool_generations(config: SelfPlayConfig, generation: int) -> dict[str, list[int]]:
-    """Generations that put a PSRO best response into each role's pool, up to `generation`."""
-    pools: dict[str, list[int]] = {"commander": [], "adversary": []}
-    for g in range(generation + 1):
-        agents = config.agents(g) if g > 0 else [("commander", "")]  # trained or loaded
-        for role in dict.fromkeys(role for role, agent in agents if not agent):
-            pools[role].append(g)
-    return pools
-
-
 def pool_names(config: SelfPlayConfig, generation: int) -> dict[str, list[str]]:
     """The payoff names of each role's pool after `generation`, oldest first."""
     pools: dict[str, list[str]] = {"commander": [], "adversary": []}
@@ -190,7 +180,6 @@ def solve_meta_game(
 __all__ = [
     "Meta",
     "member_name",
-    "pool_generations",
     "pool_names",
     "ratings_from_table",
     "solve_meta_game",

@@ -174,10 +174,16 @@ def fit_bradley_terry(
     number of virtual games (half won) each player has against a rating-0 player.
     Fractional wins are allowed (draws as 0.5 each).
     """
-    _check_fit_arguments(n_players, prior_games)
-    wins = _win_matrix(matches, int(n_players))
-    theta = _fit_strengths(wins, float(prior_games), max_iter, tol)
-    return _gauge(ELO_SCALE * theta, anchor, anchor_rating)
+    posterior = bradley_terry_posterior(
+        matches,
+        n_players,
+        prior_games=prior_games,
+        anchor=anchor,
+        anchor_rating=anchor_rating,
+        max_iter=max_iter,
+        tol=tol,
+    )
+    return posterior.ratings
 
 
 @dataclass(frozen=True)
