@@ -5,6 +5,10 @@ Views: `parallel_env` / `env` / `raw_env` (PettingZoo, also as `swarm_engagement
 `swarm_marl/Commander-v0` (registered on import).
 """
 
+# First, before anything imports torch: idle OpenMP threads sleep (swarm_marl.threads).
+import swarm_marl.threads  # noqa: F401
+
+# isort: split
 from typing import Any
 
 from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario

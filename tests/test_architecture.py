@@ -17,7 +17,13 @@ PACKAGE = Path(__file__).resolve().parents[1] / "swarm_marl"
 
 LAYERS = (
     # lowest first: a module may import from its own layer and the layers before it
-    ("swarm_marl.files", "swarm_marl.paths", "swarm_marl.profiling", "swarm_marl.kernels"),
+    (
+        "swarm_marl.files",
+        "swarm_marl.paths",
+        "swarm_marl.profiling",
+        "swarm_marl.threads",
+        "swarm_marl.kernels",
+    ),
     ("swarm_marl.config",),
     ("swarm_marl.core",),
     ("swarm_marl.stats",),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
@@ -79,3 +80,33 @@ def test_bench_report_starts_with_the_header_and_rejects_unknown_targets(monkeyp
     assert blocks[0].startswith("torch ") and "0.5 s compiling into an empty cache" in blocks[1]
     with pytest.raises(ValueError, match="unknown target"):
         list(bench_report(["nothing"], BenchOptions()))
+
+
+def test_bench_train_json_has_quiet_and_contended_per_preset(capsys):
+    argv = ["bench", "train", "--agents", "td3_small", "--seconds", "0.1", "--json"]
+    assert main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    entry = summary["td3_small"]
+    for part in (entry, entry["torch_default"]):
+        for condition in ("quiet", "contended"):
+            figures = part[condition]
+            assert (
+                figures["condition"] == condition
+                and figures["updates"] >= figures["updates_per_batch"]
+            )
+            assert figures["updates_per_s"] > 0 and figures["env_frames_per_s"] > 0
+            assert figures["samples_per_s"] == figures["updates_per_s"] * 256
+        assert part["contended_over_quiet"] > 0
+    assert (
+        entry["quiet"]["policy"] == "passive"
+        and entry["torch_default"]["quiet"]["policy"] == "torch"
+    )
+
+
+def test_bench_train_table_and_one_line_errors(capsys):
+    argv = ["bench", "train", "--agents", "td3_small", "--seconds", "0.1"]
+    assert main([*argv, "--policies", "passive", "--conditions", "quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "TD3 learner on paper_s1" in out and "passive (" in out and "env frames/s" in out
+    assert main(["bench", "engine", "--json"]) == 2
+    assert "only with the train target" in capsys.readouterr().out

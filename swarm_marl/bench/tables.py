@@ -17,6 +17,7 @@ from swarm_marl.bench.engine import benchmark_engine
 from swarm_marl.bench.env import benchmark_pettingzoo, benchmark_torchrl
 from swarm_marl.bench.scale import SCALE_FACTORS, benchmark_scale
 from swarm_marl.bench.stats import benchmark_stats
+from swarm_marl.bench.train import CONDITIONS, POLICIES, LearnerBenchRow, benchmark_train
 from swarm_marl.evaluation.tables import TextTable, text_table
 
 Block = TextTable | str
@@ -49,6 +50,11 @@ class BenchOptions:
     scales: Sequence[int] = SCALE_FACTORS
     scale_sizes: Sequence[int] = (1, 64)
     backends: Sequence[str] = ("numba", "torch")
+    agents: Sequence[str] = ("td3_prior", "td3")  # train rows: agent presets
+    seconds: float = 10.0  # train rows: timed updates per case
+    device: str = "cpu"  # train rows
+    policies: Sequence[str] = POLICIES  # train rows: thread policies
+    conditions: Sequence[str] = CONDITIONS  # train rows
 
 
 def header() -> str:
@@ -222,15 +228,73 @@ def scale_report(options: BenchOptions) -> Iterator[Block]:
     )
 
 
+def train_report(options: BenchOptions) -> Iterator[Block]:
+    table = text_table(
+        f"TD3 learner on paper_s1, {options.device}: updates of each agent preset, quiet and "
+        "beside one CPU-bound process",
+        ("agent", "threads", "condition", "updates/s", "samples/s", "ms/update", "vs quiet"),
+        left=["agent", "threads", "condition"],
+    )
+    rows: list[LearnerBenchRow] = []
+    for row in benchmark_train(
+        options.agents, options.seconds, options.device, options.policies, options.conditions
+    ):
+        quiet = next(
+            (
+                r
+                for r in rows
+                if (r.agent, r.policy, r.condition) == (row.agent, row.policy, "quiet")
+            ),
+            None,
+        )
+        rows.append(row)
+        table.add_row(
+            row.agent,
+            f"{row.policy} ({row.torch_threads})",
+            row.condition,
+            f"{row.updates_per_s:.1f}",
+            f"{row.samples_per_s:,.0f}",
+            f"{row.ms_per_update:.1f}",
+            "" if quiet is None else f"{row.updates_per_s / quiet.updates_per_s:.2f}x",
+        )
+    yield table
+    collection = text_table(
+        "collection with each preset's settings (actor and exploration included)",
+        ("agent", "num_envs", "frames/batch", "updates/batch", "env frames/s", "learner share"),
+        left=["agent"],
+    )
+    for row in rows:
+        if (row.policy, row.condition) != (rows[0].policy, "quiet"):
+            continue
+        collect = row.frames_per_batch / row.env_frames_per_s
+        learn = row.updates_per_batch / row.updates_per_s
+        collection.add_row(
+            row.agent,
+            str(row.num_envs),
+            str(row.frames_per_batch),
+            str(row.updates_per_batch),
+            f"{row.env_frames_per_s:,.0f}",
+            f"{100 * learn / (learn + collect):.0f}%",
+        )
+    yield collection
+    yield (
+        "threads: passive = swarm_marl's policy (idle OpenMP threads sleep, OMP_WAIT_POLICY="
+        "PASSIVE), torch = torch's default (they spin); the number is torch's intra-op "
+        "threads. contended: one CPU-bound process beside the learner for the whole case. "
+        "learner share: of a batch's wall time (collect, then updates_per_batch updates)."
+    )
+
+
 BENCH_TARGETS: dict[str, Callable[[BenchOptions], Iterator[Block]]] = {
     "compile": compile_report,
     "engine": engine_report,
     "stats": stats_report,
     "env": env_report,
     "scale": scale_report,
+    "train": train_report,
 }
 BENCH_ALL = ("compile", "engine", "stats", "env")
-"""What `swarm-marl bench` runs with no target (`scale` takes minutes: ask for it)."""
+"""What `swarm-marl bench` runs with no target (`scale` and `train` take minutes: ask)."""
 
 
 def bench_report(targets: Iterable[str], options: BenchOptions) -> Iterator[Block]:
@@ -258,4 +322,5 @@ __all__ = [
     "env_report",
     "scale_report",
     "stats_report",
+    "train_report",
 ]

@@ -24,6 +24,7 @@ from rich.table import Table
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.bench import BenchOptions, bench_report
 from swarm_marl.bench.tables import Block
+from swarm_marl.bench.train import benchmark_train, train_summary
 from swarm_marl.config import ConfigError
 from swarm_marl.engine import SwarmEngagement
 from swarm_marl.evaluation import compare_commanders, play_episodes
@@ -266,10 +267,26 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
+    if args.json:
+        return _bench_train_json(args)
     names = {field.name for field in fields(BenchOptions)} - {"overrides"}
     options = BenchOptions(overrides=args.set, **{name: getattr(args, name) for name in names})
     for block in bench_report([args.target], options):
         _show(block)
+    return 0
+
+
+def _bench_train_json(args: argparse.Namespace) -> int:
+    """`bench train --json`: rows measured one by one (progress on stderr), one JSON object."""
+    if args.target != "train":
+        raise ConfigError(f"bench --json: only with the train target, got {args.target!r}")
+    rows = []
+    for row in benchmark_train(
+        args.agents, args.seconds, args.device, args.policies, args.conditions
+    ):
+        _note(f"{row.agent} {row.policy} {row.condition}: {row.updates_per_s:.1f} updates/s")
+        rows.append(row)
+    sys.stdout.write(json.dumps(train_summary(rows), indent=2) + "\n")
     return 0
 
 

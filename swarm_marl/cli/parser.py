@@ -11,6 +11,7 @@ from typing import NoReturn
 
 from swarm_marl.bench import SCALE_FACTORS
 from swarm_marl.bench.tables import BENCH_TARGETS
+from swarm_marl.bench.train import CONDITIONS, POLICIES
 
 DESCRIPTION = "`swarm-marl` command line: play episodes, benchmark the engine, list what ships."
 SEED_LIMIT = 2**64  # seeds are integers in [0, 2**64)
@@ -32,6 +33,17 @@ def positive_int(text: str) -> int:
         value = 0
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
     return value
 
 
@@ -144,6 +156,32 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["numba", "torch"],
         default=["numba", "torch"],
         help="engine and TorchRL rows for these backends (side by side in one run)",
+    )
+    bench.add_argument(
+        "--agents",
+        nargs="+",
+        default=["td3_prior", "td3"],
+        help="train rows: agent presets (names or YAML paths; `swarm-marl list` names them)",
+    )
+    bench.add_argument(
+        "--seconds", type=positive_float, default=10.0, help="train rows: timed updates per case"
+    )
+    bench.add_argument("--device", default="cpu", help="train rows: cpu, cuda, cuda:<index>")
+    bench.add_argument(
+        "--policies",
+        nargs="+",
+        choices=list(POLICIES),
+        default=list(POLICIES),
+        help="train rows: thread policies (passive: swarm_marl's; torch: torch's default)",
+    )
+    bench.add_argument(
+        "--conditions", nargs="+", choices=list(CONDITIONS), default=list(CONDITIONS)
+    )
+    bench.add_argument(
+        "--json",
+        action="store_true",
+        help="train: print one JSON object (per agent: quiet and contended figures) instead "
+        "of tables",
     )
 
     train = sub.add_parser("train", help="train the TD3 commander through a curriculum")
