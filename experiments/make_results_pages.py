@@ -47,6 +47,8 @@ SETTINGS = frozenset(
         "g006_episodes",
         "commander",
         "scale",
+        "batch_size",
+        "device",
     )
 )
 """Columns that describe the set-up: shown once under a table when every row has the same."""
@@ -117,6 +119,13 @@ EXPERIMENTS = {
         "an AlphaStar-style league (`curricula/selfplay_league.yaml`)? Fresh best responses "
         "of one budget against each final mixture, intervals over seeds.",
         "experiments/selfplay_trust.py",
+    ),
+    "learner": Experiment(
+        "The learner, quiet and beside another job",
+        "With one competing CPU-bound process on the cores, how much of its quiet update "
+        "rate does each preset's TD3 learner keep under swarm_marl's thread policy (idle "
+        "OpenMP threads sleep) and under torch's default (they spin)?",
+        "experiments/learner_bench.py",
     ),
     "ray_bench": Experiment(
         "Ray collectors and jobs",
@@ -203,6 +212,25 @@ TABLES = {
         "mean gap over the six.",
     ),
     "heuristic_gaps/heuristic_gaps.csv": Table("Heuristic gaps"),
+    "learner/bench_train.csv": Table(
+        "TD3 updates per second, quiet and contended",
+        "`swarm-marl bench train --json`: each case in a fresh process (OpenMP reads its wait "
+        "policy at start), side by side in one run; updates timed for 10 s after a warm-up "
+        "batch through the training loop's own update path. of quiet: contended over quiet "
+        "updates/s under the same policy; env frames/s: collection with the preset's "
+        "settings, policy included.",
+    ),
+    "learner/profile.csv": Table(
+        "Where one update's time goes",
+        "Self CPU time of the aten operators of `td3_prior` updates (torch.profiler over four "
+        "update batches after a warm-up; the profiler's own overhead inflates the total), "
+        "grouped by operator name.",
+    ),
+    "learner/adam.csv": Table(
+        "Adam implementations",
+        "Update batches of the same learner with torch's default (single-tensor), `foreach` "
+        "and `fused` Adam, interleaved repeats in one process.",
+    ),
     "selfplay/final.csv": Table(
         "Exploitability of the final mixtures",
         "Last generation's lower bounds (the larger of the payoff table's best pure answer "
@@ -446,14 +474,25 @@ def index_page(entries: list[tuple[str, Experiment, list[str]]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-README_BLOCKS = {"selfplay": "selfplay/final.csv"}
-"""README sections generated from a result file: `<!-- results:NAME -->` ... `<!-- /results -->`."""
+README_BLOCKS = {
+    "selfplay": ("selfplay/final.csv", {"figure": ("nash_conv lower bound", "meta value")}),
+    "learner": ("learner/bench_train.csv", {"agent": ("td3_prior",)}),
+}
+"""README sections generated from a result file: `<!-- results:NAME -->` ... `<!-- /results -->`,
+each with the rows whose columns hold one of the values given (the page shows them all)."""
 
 
-def readme_table(path: Path, base: Path) -> list[str]:
-    """A compact table of one result file for the README: every column but the metadata,
-    then the hardware and conditions in one line, and a link to the data."""
-    rows = read_table(path)
+def readme_table(
+    path: Path, base: Path, only: dict[str, tuple[str, ...]] | None = None
+) -> list[str]:
+    """A compact table of one result file for the README: every column but the metadata
+    (rows: those `only` keeps), then the hardware and conditions in one line, and a link
+    to the data."""
+    rows = [
+        row
+        for row in read_table(path)
+        if all(row.get(column) in values for column, values in (only or {}).items())
+    ]
     with path.open(newline="") as handle:
         columns = [c for c in next(csv.reader(handle), []) if c not in META]
     shown = [c for c in display_columns(columns) if any(row.get(c) for row in rows)]
@@ -475,13 +514,13 @@ def readme_with_blocks(readme: Path, results: Path) -> str | None:
         return None
     text = readme.read_text()
     changed = False
-    for name, relative in README_BLOCKS.items():
+    for name, (relative, only) in README_BLOCKS.items():
         start, end = f"<!-- results:{name} -->", "<!-- /results -->"
         if start not in text or not (results / relative).is_file():
             continue
         head, _, rest = text.partition(start)
         _, _, tail = rest.partition(end)
-        body = "\n".join(readme_table(results / relative, readme.parent))
+        body = "\n".join(readme_table(results / relative, readme.parent, only))
         text = f"{head}{start}\n{body}\n{end}{tail}"
         changed = True
     return text if changed else None

@@ -113,32 +113,44 @@ def benchmark_torchrl(
     actions: str = "random",
     backend: str = "numba",
     threads: int | None = None,
+    device: str = "cpu",
 ) -> list[EnvBenchRow]:
     """Native TorchRL env: env-steps/s of `step_and_maybe_reset` (see `BenchActions`),
-    with torch on `threads` intra-op threads (default: `default_torch_threads`)."""
+    with torch on `threads` intra-op threads (default: `default_torch_threads`), on
+    `device` (a GPU: the torch backend; each timed step waits for the device)."""
     threads = default_torch_threads(backend) if threads is None else threads
     with torch_threads(threads):
-        return _torchrl_rows(scenario, sizes, steps, actions, backend, threads)
+        return _torchrl_rows(scenario, sizes, steps, actions, backend, threads, device)
 
 
-def _torchrl_rows(scenario, sizes, steps, actions, backend, threads) -> list[EnvBenchRow]:
+def _synchronize(device: torch.device) -> None:
+    if device.type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def _torchrl_rows(
+    scenario, sizes, steps, actions, backend, threads, device="cpu"
+) -> list[EnvBenchRow]:
     from swarm_marl.views.torchrl_env import make_torchrl_env  # torchrl imports slowly
 
     rows = []
     for num_envs in sizes:
         count = steps or (100 if num_envs <= 64 else 30 if num_envs <= 1024 else 10)
         before = rss_mib()
-        env = make_torchrl_env(scenario, num_envs=num_envs, seed=0, backend=backend)
+        env = make_torchrl_env(scenario, num_envs=num_envs, device=device, seed=0, backend=backend)
         td = env.reset()
         draw = BenchActions(actions, num_envs, env.engine.action_size)
         seconds = 0.0
         for index in range(count + 2):  # two warm-up steps
-            td["commander", "action"] = draw()[:, None]
+            td["commander", "action"] = draw()[:, None].to(env.device)
+            _synchronize(env.device)
             start = time.perf_counter()
             _, td = env.step_and_maybe_reset(td)
+            _synchronize(env.device)
             if index >= 2:
                 seconds += time.perf_counter() - start
         memory = max(rss_mib() - before, 0.0)
-        rows.append(EnvBenchRow(backend, num_envs, count, seconds, memory, threads))
+        name = backend if env.device.type == "cpu" else f"{backend}, {env.device}"
+        rows.append(EnvBenchRow(name, num_envs, count, seconds, memory, threads))
         del env, td
     return rows

@@ -52,7 +52,7 @@ class BenchOptions:
     backends: Sequence[str] = ("numba", "torch")
     agents: Sequence[str] = ("td3_prior", "td3")  # train rows: agent presets
     seconds: float = 10.0  # train rows: timed updates per case
-    device: str = "cpu"  # train rows
+    device: str = "cpu"  # train rows and TorchRL env rows (not cpu: the torch backend only)
     policies: Sequence[str] = POLICIES  # train rows: thread policies
     conditions: Sequence[str] = CONDITIONS  # train rows
 
@@ -157,13 +157,15 @@ def env_report(options: BenchOptions) -> Iterator[Block]:
         ("backend", "torch threads", "B", "env-steps/s", "ms/step", "memory MiB"),
         left=["backend"],
     )
-    for backend in options.backends:
+    on_cpu = options.device == "cpu"
+    for backend in options.backends if on_cpu else ["torch"]:  # numba runs on the CPU
         for row in benchmark_torchrl(
             scenario,
             options.env_sizes,
             actions=actions,
             backend=backend,
             threads=options.torch_threads,
+            device=options.device,
         ):
             table.add_row(
                 row.name,

@@ -25,9 +25,10 @@ import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.collectors import Collector
 
+from swarm_marl.config import ConfigError
 from swarm_marl.threads import OURS, TORCH_DEFAULT, policy_environment
 from swarm_marl.train import builders
-from swarm_marl.train.config import load_run_config
+from swarm_marl.train.config import DEVICES_ALLOWED, device_problem, load_run_config
 from swarm_marl.train.learner import Learner
 from swarm_marl.train.prior import collect_prior
 from swarm_marl.train.stopping import StopRequest
@@ -199,6 +200,12 @@ def benchmark_train(
             raise ValueError(
                 f"bench train: unknown {name!r}; policies {POLICIES}, conditions {CONDITIONS}"
             )
+    try:
+        problem = device_problem(device)
+    except RuntimeError:  # not a device name torch knows
+        problem = f"allowed: {DEVICES_ALLOWED}"
+    if problem is not None:
+        raise ConfigError(f"bench train: --device {device}: {problem}")
     for agent in agents:
         for policy in policies:
             for condition in conditions:

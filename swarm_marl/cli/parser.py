@@ -166,7 +166,11 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument(
         "--seconds", type=positive_float, default=10.0, help="train rows: timed updates per case"
     )
-    bench.add_argument("--device", default="cpu", help="train rows: cpu, cuda, cuda:<index>")
+    bench.add_argument(
+        "--device",
+        default="cpu",
+        help="train and TorchRL env rows: cpu, cuda, cuda:<index> (on a GPU: torch backend)",
+    )
     bench.add_argument(
         "--policies",
         nargs="+",

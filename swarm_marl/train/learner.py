@@ -37,16 +37,16 @@ class Learner:
 
     @classmethod
     def build(cls, config: RunConfig, env) -> Learner:
-        agent, side = config.agent, config.side
+        agent, side, device = config.agent, config.side, torch.device(config.device)
         scenario = builders.stage_scenario_config(config.curriculum.stages[0])
-        actor = builders.make_actor(agent, scenario, side)
-        critic = builders.make_critic(agent, scenario, side)
+        actor = builders.make_actor(agent, scenario, side).to(device)
+        critic = builders.make_critic(agent, scenario, side).to(device)
         loss, target_updater = builders.make_loss(agent, actor, critic, env, side)
         return cls(
             actor=actor,
             loss=loss,
             target_updater=target_updater,
-            exploration=builders.make_exploration(agent, env, side),
+            exploration=builders.make_exploration(agent, env, side).to(device),
             optimizers=dict(builders.make_optimizer(agent, loss)),
             replay=builders.make_replay_buffer(agent, config.device),
             side=side,
@@ -72,21 +72,26 @@ class Learner:
         The prior rows come last (`behaviour_cloning_loss` uses them)."""
         if self.prior is None:
             return self.replay.sample()
-        rows = torch.randint(0, self.prior.shape[0], (builders.prior_batch_size(agent),))
+        rows = self._prior_rows(builders.prior_batch_size(agent))
         online = self.replay.sample().select(*self._prior_keys)
         return torch.cat([online, self.prior[rows]], 0)
+
+    def _prior_rows(self, count: int) -> torch.Tensor:
+        """`count` random row indices of the prior data (drawn on the CPU generator, so a
+        run draws the same rows on every device)."""
+        return torch.randint(0, self.prior.shape[0], (count,)).to(self.prior.device)
 
     def set_prior(self, prior: Any) -> None:
         self.prior = prior
         self._prior_keys = list(prior.keys(include_nested=True, leaves_only=True))
 
-    def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, float]]:
+    def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows, or
-        on every row when online states are labelled)."""
+        on every row when online states are labelled), and its parts (detached)."""
         actor_loss, _ = self.loss.actor_loss(sample)
         alpha = agent.prior.bc_alpha
         if self.prior is None or alpha == 0:
-            return actor_loss, {"loss/actor": actor_loss.item()}
+            return actor_loss, {"loss/actor": actor_loss.detach()}
         if agent.prior.label_online:  # every row carries the reference's action
             bc = behaviour_cloning_loss(self.actor, sample, self.side, teacher_key(self.side))
         else:
@@ -94,13 +99,16 @@ class Learner:
             rows = sample[sample.shape[0] - from_prior :]
             bc = behaviour_cloning_loss(self.actor, rows, self.side)
         scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
-        return scale * actor_loss + bc, {"loss/actor": actor_loss.item(), "loss/bc": bc.item()}
+        return scale * actor_loss + bc, {"loss/actor": actor_loss.detach(), "loss/bc": bc.detach()}
 
     def update(self, agent, updates_done: int, stop: StopRequest) -> tuple[dict[str, float], int]:
         """Up to `updates_per_batch` TD3 steps (critic every step; actor and targets every
-        `policy_delay`), stopping early on a stop request. Returns losses and steps done."""
-        total_q = 0.0
-        actor_totals: dict[str, float] = {}
+        `policy_delay`), stopping early on a stop request. Returns losses and steps done.
+
+        The losses are summed where they are computed (on the learner's device) and read
+        once per batch, not once per step (each read waits for a GPU to finish)."""
+        total_q: torch.Tensor | float = 0.0
+        actor_totals: dict[str, torch.Tensor] = {}
         steps = actor_steps = 0
         clip = agent.optim.grad_clip
         for index in range(agent.collector.updates_per_batch):
@@ -109,17 +117,17 @@ class Learner:
             sample = self.sample(agent)
             q_loss, _ = self.loss.value_loss(sample)
             _step(self.optimizers["critic"], q_loss, clip)
-            total_q += q_loss.item()
+            total_q = total_q + q_loss.detach()
             steps += 1
             if (updates_done + index) % agent.loss.policy_delay == 0:
                 objective, parts = self.actor_objective(agent, sample)
                 _step(self.optimizers["actor"], objective, clip)
                 self.target_updater.step()
                 for key, value in parts.items():
-                    actor_totals[key] = actor_totals.get(key, 0.0) + value
+                    actor_totals[key] = actor_totals[key] + value if key in actor_totals else value
                 actor_steps += 1
-        losses = {"loss/qvalue": total_q / steps} if steps else {}
-        losses.update({key: total / actor_steps for key, total in actor_totals.items()})
+        losses = {"loss/qvalue": float(total_q) / steps} if steps else {}
+        losses.update({key: float(total) / actor_steps for key, total in actor_totals.items()})
         return losses, steps
 
     def pretrain(self, agent, steps: int, stop: StopRequest) -> dict[str, float]:
@@ -128,21 +136,22 @@ class Learner:
         clip = agent.optim.grad_clip
         actor_params = self.optimizers["actor"].param_groups[0]["params"]
         cloning = torch.optim.Adam(actor_params, lr=agent.prior.pretrain_lr)
-        bc = q = 0.0
+        bc: torch.Tensor | float = 0.0
+        q: torch.Tensor | float = 0.0
         done = 0
         for index in range(steps):
             if stop.requested:
                 break
-            rows = torch.randint(0, self.prior.shape[0], (agent.replay.batch_size,))
-            sample = self.prior[rows]
+            sample = self.prior[self._prior_rows(agent.replay.batch_size)]
             bc_loss = behaviour_cloning_loss(self.actor, sample, self.side)
             _step(cloning, bc_loss, clip)
             q_loss, _ = self.loss.value_loss(sample)
             _step(self.optimizers["critic"], q_loss, clip)
             if index % agent.loss.policy_delay == 0:
                 self.target_updater.step()
-            bc, q, done = bc + bc_loss.item(), q + q_loss.item(), done + 1
-        return {"pretrain/bc": bc / max(done, 1), "pretrain/qvalue": q / max(done, 1)}
+            bc, q, done = bc + bc_loss.detach(), q + q_loss.detach(), done + 1
+        done = max(done, 1)
+        return {"pretrain/bc": float(bc) / done, "pretrain/qvalue": float(q) / done}
 
 
 def _step(optimizer: torch.optim.Optimizer, objective: torch.Tensor, clip: float) -> None:

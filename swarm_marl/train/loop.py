@@ -453,14 +453,17 @@ class TrainingRun:
         self.learner.set_prior(prior)
         self.learner.prior_stage = stage
         elapsed = time.perf_counter() - tick
+        self.timing["prior"] = self.timing.get("prior", 0.0) + elapsed
         message = f"prior: {prior.shape[0]:,} frames of {cfg.source} ({elapsed:.1f} s)"
         if self.frames == 0 and self.updates == 0 and cfg.pretrain_updates:
             tick = time.perf_counter()
             figures = self.learner.pretrain(self.agent, cfg.pretrain_updates, stop)
             self.metrics.log(0, figures)
+            elapsed = time.perf_counter() - tick
+            self.timing["prior"] += elapsed
             message += (
                 f"; warm start {cfg.pretrain_updates:,} updates "
-                f"(cloning loss {figures['pretrain/bc']:.3f}, {time.perf_counter() - tick:.1f} s)"
+                f"(cloning loss {figures['pretrain/bc']:.3f}, {elapsed:.1f} s)"
             )
         self.console.print(message)
 

@@ -169,12 +169,16 @@ class EpisodeReturns:
 
 
 def perf_metrics(timing: dict[str, float], frames: int, updates: int) -> dict[str, float]:
-    """Throughput of the two loop phases so far."""
+    """Throughput of the two loop phases so far, and the training wall time: collection,
+    updates and the prior data with its warm start (evaluations and saves apart)."""
+    prior = timing.get("prior", 0.0)
     return {
         "perf/fps": frames / max(timing["collect"], 1e-9),
         "perf/updates_per_s": updates / max(timing["update"], 1e-9),
         "perf/collect_seconds": timing["collect"],
         "perf/update_seconds": timing["update"],
+        "perf/prior_seconds": prior,
+        "perf/train_seconds": timing["collect"] + timing["update"] + prior,
     }
 
 

@@ -16,11 +16,13 @@ from swarm_marl.train.checkpoint import CheckpointError, load_policy_file
 
 
 class PolicyAgent:
-    """Deterministic actor on the engine's latest observation of its side."""
+    """Deterministic actor on the engine's latest observation of its side (the actor may
+    sit on another device than the engine: the learner's on a GPU, evaluation on the CPU)."""
 
     def __init__(self, actor: TensorDictModule, side: str = "commander") -> None:
         self.actor, self.side = actor, side
         self.keys = side_keys(side)
+        self.device = next(actor.parameters()).device
 
     @torch.no_grad()
     def __call__(self, engine: SwarmEngagement) -> torch.Tensor:
@@ -28,9 +30,10 @@ class PolicyAgent:
         if observation is None:
             observation = engine.observe()[self.side]
         td = TensorDict(
-            {self.keys["observation"]: observation[:, None]}, batch_size=[engine.num_envs]
+            {self.keys["observation"]: observation[:, None].to(self.device)},
+            batch_size=[engine.num_envs],
         )
-        return self.actor(td).get(self.keys["action"])[:, 0]
+        return self.actor(td).get(self.keys["action"])[:, 0].to(observation.device)
 
 
 PolicyCommander = PolicyAgent  # the commander's case (side="commander")
