@@ -1,0 +1,180 @@
+"""Wall-clock learning curves of the main job under other update schedules.
+
+Question: the main job (`quick` curriculum, `td3_prior`) spends ~95% of its wall time in
+48 gradient steps per 256 collected frames. With fewer steps per frame (12 or 24), how
+much training wall time does it save, and does its commander still match the heuristic
+on `paper_s1`?
+
+    python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
+    python experiments/learning_curves.py collect
+
+`run` trains every variant with `swarm-marl train quick --agent td3_prior --seeds N`
+(the variants side by side, `--parallel` at a time, one torch and one numba thread
+each), then evaluates each variant's seeds next to the heuristic and random commanders
+on 128 episodes of `paper_s1` (`swarm-marl eval ... --json`). `collect` reads the run
+folders and writes `docs/results/learning_curves/`: `curves.csv` (every evaluation
+point: frames, training seconds, return), `final.csv` (per variant: the IQM return over
+seeds with its interval, the difference from the heuristic, training minutes) and
+`curves.png` (return against training minutes). Training seconds are the run's own
+`perf/train_seconds`: collection, updates, prior data and warm start (evaluations apart).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import subprocess
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+from result_files import ROOT, default_results, write_results
+
+VARIANTS = {  # name -> overrides of td3_prior
+    "utd48": [],  # the main job as shipped: 48 updates per 256-frame batch
+    "utd24": ["agent.collector.updates_per_batch=24"],
+    "utd12": ["agent.collector.updates_per_batch=12"],
+}
+RUNS = ROOT / "runs" / "learning_curves"
+EPISODES, SCENARIO = 128, "paper_s1"
+CONDITIONS = "{parallel} runs at a time, one torch and one numba thread each"
+
+
+def _env() -> dict[str, str]:
+    threads = {"OMP_NUM_THREADS": "1", "NUMBA_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    return {**os.environ, **threads}
+
+
+def _cli(*arguments: str) -> list[str]:
+    return [sys.executable, "-m", "swarm_marl.cli", *arguments]
+
+
+def run_variant(name: str, seeds: int) -> None:
+    folder = RUNS / name
+    overrides = [item for override in VARIANTS[name] for item in ("--set", override)]
+    train = _cli("train", "quick", "--agent", "td3_prior", "--seeds", str(seeds))
+    log = (RUNS / f"{name}.log").open("a")
+    subprocess.run(
+        [*train, "--run-dir", str(folder), *overrides],
+        env=_env(),
+        check=True,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
+    members = [str(folder / f"seed{seed}") for seed in range(seeds)]
+    options = ["--scenario", SCENARIO, "--episodes", str(EPISODES), "--json"]
+    evaluation = subprocess.run(
+        _cli("eval", *members, "heuristic", "random", *options),
+        env=_env(),
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    (folder / f"eval{EPISODES}.json").write_text(evaluation.stdout)
+
+
+def _metrics(path: Path) -> dict[str, list[tuple[int, float]]]:
+    series: dict[str, list[tuple[int, float]]] = {}
+    with path.open(newline="") as handle:
+        for row in csv.DictReader(handle):
+            series.setdefault(row["key"], []).append((int(row["frames"]), float(row["value"])))
+    return series
+
+
+def curve_rows(name: str) -> list[dict]:
+    rows = []
+    for seed_dir in sorted((RUNS / name).glob("seed*")):
+        series = _metrics(seed_dir / "metrics.csv")
+        seconds = series.get("perf/train_seconds", [])
+        for frames, value in series.get("eval/return", []):
+            spent = max((s for f, s in seconds if f <= frames), default=0.0)
+            rows.append(
+                {
+                    "variant": name,
+                    "seed": seed_dir.name.removeprefix("seed"),
+                    "frames": frames,
+                    "train_seconds": round(spent, 1),
+                    "eval_return": round(value, 3),
+                }
+            )
+    return rows
+
+
+def final_row(name: str, curves: list[dict], parallel: int) -> dict | None:
+    path = RUNS / name / f"eval{EPISODES}.json"
+    if not path.is_file():
+        return None
+    groups = json.loads(path.read_text())["aggregate"]["groups"]
+    ours = next(entry for group, entry in groups.items() if group not in ("heuristic", "random"))
+    last = {}
+    for row in curves:
+        last[row["seed"]] = max(last.get(row["seed"], 0.0), row["train_seconds"])
+    minutes = sorted(seconds / 60 for seconds in last.values())
+    return {
+        "variant": name,
+        "overrides": " ".join(VARIANTS[name]) or "(none)",
+        "scenario": SCENARIO,
+        "episodes": EPISODES,
+        "training_seeds": len(last),
+        "return_iqm": round(ours["metrics"]["return"]["iqm"], 2),
+        "return_iqm_ci95": [round(v, 2) for v in ours["metrics"]["return"]["ci"]],
+        "minus_heuristic": round(ours["difference"]["value"], 2),
+        "minus_heuristic_ci95": [round(v, 2) for v in ours["difference"]["ci"]],
+        "heuristic_return_iqm": round(groups["heuristic"]["metrics"]["return"]["iqm"], 2),
+        "train_minutes_per_seed": " / ".join(f"{m:.1f}" for m in minutes),
+        "conditions": CONDITIONS.format(parallel=parallel),
+    }
+
+
+def plot(curves: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(7, 4))
+    for name in dict.fromkeys(row["variant"] for row in curves):
+        for index, seed in enumerate(
+            dict.fromkeys(r["seed"] for r in curves if r["variant"] == name)
+        ):
+            points = [r for r in curves if (r["variant"], r["seed"]) == (name, seed)]
+            axis.plot(
+                [r["train_seconds"] / 60 for r in points],
+                [r["eval_return"] for r in points],
+                color=f"C{list(VARIANTS).index(name)}",
+                alpha=0.8,
+                label=name if index == 0 else None,
+            )
+    axis.set_xlabel("training wall time (minutes, 2 runs side by side, 1 thread each)")
+    axis.set_ylabel("evaluation return (16 episodes)")
+    axis.set_title("quick curriculum, td3_prior: updates per 256-frame batch")
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    print(f"figure: {path}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("command", choices=["run", "collect"])
+    parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
+    parser.add_argument("--seeds", type=int, default=3)
+    parser.add_argument("--parallel", type=int, default=2)
+    args = parser.parse_args()
+    if args.command == "run":
+        RUNS.mkdir(parents=True, exist_ok=True)
+        with ThreadPoolExecutor(args.parallel) as pool:
+            for future in [pool.submit(run_variant, v, args.seeds) for v in args.variants]:
+                future.result()
+        return
+    curves = [row for name in VARIANTS if (RUNS / name).is_dir() for row in curve_rows(name)]
+    finals = [row for name in VARIANTS if (row := final_row(name, curves, args.parallel))]
+    write_results(default_results("learning_curves", "curves"), curves)
+    write_results(default_results("learning_curves", "final"), finals)
+    plot(curves, default_results("learning_curves", "curves").with_suffix(".png"))
+
+
+if __name__ == "__main__":
+    main()
