@@ -46,6 +46,7 @@ nav:
       - Robustness: results/robustness.md
       - Against the heuristic: results/heuristic_gaps.md
       - PSRO and the league: results/selfplay.md
+      - The learner: results/learner.md
   - Other libraries: other_libraries.md
   - Contributing: contributing.md
   - API reference:

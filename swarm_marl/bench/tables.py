@@ -19,6 +19,7 @@ from swarm_marl.bench.scale import SCALE_FACTORS, benchmark_scale
 from swarm_marl.bench.stats import benchmark_stats
 from swarm_marl.bench.train import CONDITIONS, POLICIES, LearnerBenchRow, benchmark_train
 from swarm_marl.evaluation.tables import TextTable, text_table
+from swarm_marl.threads import POLICY as THREAD_POLICY
 
 Block = TextTable | str
 """One thing a report shows: a table, or a line of text."""
@@ -59,7 +60,8 @@ class BenchOptions:
 
 def header() -> str:
     return (
-        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads; "
+        f"torch {torch.__version__}, {torch.get_num_threads()} CPU threads "
+        f"(thread policy: {THREAD_POLICY}); "
         "engine rows time engine.step_controls only (controllers apart)"
     )
 
