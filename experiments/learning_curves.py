@@ -83,19 +83,25 @@ def _metrics(path: Path) -> dict[str, list[tuple[int, float]]]:
     return series
 
 
+def _latest(points: list[tuple[int, float]], frames: int) -> float:
+    """The last value logged at or before `frames` (series are in logging order)."""
+    return max(((f, v) for f, v in points if f <= frames), default=(0, 0.0))[1]
+
+
 def curve_rows(name: str) -> list[dict]:
+    """Every evaluation point of every seed: frames, stage, training seconds, return."""
     rows = []
     for seed_dir in sorted((RUNS / name).glob("seed*")):
         series = _metrics(seed_dir / "metrics.csv")
-        seconds = series.get("perf/train_seconds", [])
         for frames, value in series.get("eval/return", []):
-            spent = max((s for f, s in seconds if f <= frames), default=0.0)
             rows.append(
                 {
                     "variant": name,
                     "seed": seed_dir.name.removeprefix("seed"),
                     "frames": frames,
-                    "train_seconds": round(spent, 1),
+                    # promotions are logged at the frames of the evaluation that earned them
+                    "stage": int(_latest(series.get("curriculum/stage", []), frames - 1)),
+                    "train_seconds": round(_latest(series["perf/train_seconds"], frames), 1),
                     "eval_return": round(value, 3),
                 }
             )
@@ -148,7 +154,7 @@ def plot(curves: list[dict], path: Path) -> None:
                 label=name if index == 0 else None,
             )
     axis.set_xlabel("training wall time (minutes, 2 runs side by side, 1 thread each)")
-    axis.set_ylabel("evaluation return (16 episodes)")
+    axis.set_ylabel("evaluation return (16 episodes; easy stage, then paper_s1)")
     axis.set_title("quick curriculum, td3_prior: updates per 256-frame batch")
     axis.legend()
     figure.tight_layout()
@@ -157,12 +163,15 @@ def plot(curves: list[dict], path: Path) -> None:
 
 
 def main() -> None:
+    global RUNS  # `--runs`: every function reads the root from here
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("command", choices=["run", "collect"])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--parallel", type=int, default=2)
+    parser.add_argument("--runs", type=Path, default=RUNS, help="the run folders' root")
     args = parser.parse_args()
+    RUNS = args.runs
     if args.command == "run":
         RUNS.mkdir(parents=True, exist_ok=True)
         with ThreadPoolExecutor(args.parallel) as pool:
