@@ -47,6 +47,7 @@ nav:
       - Against the heuristic: results/heuristic_gaps.md
       - PSRO and the league: results/selfplay.md
       - The learner: results/learner.md
+      - Fewer updates per frame: results/learning_curves.md
   - Other libraries: other_libraries.md
   - Contributing: contributing.md
   - API reference:

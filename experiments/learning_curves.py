@@ -30,6 +30,7 @@ import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
+import torch
 from result_files import ROOT, default_results, write_results
 
 VARIANTS = {  # name -> overrides of td3_prior
@@ -115,9 +116,9 @@ def final_row(name: str, curves: list[dict], parallel: int) -> dict | None:
     groups = json.loads(path.read_text())["aggregate"]["groups"]
     ours = next(entry for group, entry in groups.items() if group not in ("heuristic", "random"))
     last = {}
-    for row in curves:
+    for row in (row for row in curves if row["variant"] == name):
         last[row["seed"]] = max(last.get(row["seed"], 0.0), row["train_seconds"])
-    minutes = sorted(seconds / 60 for seconds in last.values())
+    minutes = [last[seed] / 60 for seed in sorted(last, key=int)]  # in seed order
     return {
         "variant": name,
         "overrides": " ".join(VARIANTS[name]) or "(none)",
@@ -145,16 +146,19 @@ def plot(curves: list[dict], path: Path) -> None:
         for index, seed in enumerate(
             dict.fromkeys(r["seed"] for r in curves if r["variant"] == name)
         ):
-            points = [r for r in curves if (r["variant"], r["seed"]) == (name, seed)]
+            points = [  # the paper_s1 stage only (the easy stage's returns are not comparable)
+                r for r in curves if (r["variant"], r["seed"], r["stage"]) == (name, seed, 1)
+            ]
             axis.plot(
                 [r["train_seconds"] / 60 for r in points],
                 [r["eval_return"] for r in points],
                 color=f"C{list(VARIANTS).index(name)}",
                 alpha=0.8,
+                marker=".",
                 label=name if index == 0 else None,
             )
     axis.set_xlabel("training wall time (minutes, 2 runs side by side, 1 thread each)")
-    axis.set_ylabel("evaluation return (16 episodes; easy stage, then paper_s1)")
+    axis.set_ylabel("paper_s1 evaluation return (16 episodes)")
     axis.set_title("quick curriculum, td3_prior: updates per 256-frame batch")
     axis.legend()
     figure.tight_layout()
@@ -178,6 +182,7 @@ def main() -> None:
             for future in [pool.submit(run_variant, v, args.seeds) for v in args.variants]:
                 future.result()
         return
+    torch.set_num_threads(1)  # the hardware columns describe the runs (one thread each)
     curves = [row for name in VARIANTS if (RUNS / name).is_dir() for row in curve_rows(name)]
     finals = [row for name in VARIANTS if (row := final_row(name, curves, args.parallel))]
     write_results(default_results("learning_curves", "curves"), curves)

@@ -127,6 +127,14 @@ EXPERIMENTS = {
         "OpenMP threads sleep) and under torch's default (they spin)?",
         "experiments/learner_bench.py",
     ),
+    "learning_curves": Experiment(
+        "The main job with fewer updates per frame",
+        "The main job (`quick`, `td3_prior`) spends most of its wall time in 48 gradient steps "
+        "per 256-frame batch. With 12, how much training wall time does it save, and does its "
+        "commander still match the heuristic on `paper_s1`? Curves: "
+        "[`curves.png`](learning_curves/curves.png).",
+        "experiments/learning_curves.py",
+    ),
     "ray_bench": Experiment(
         "Ray collectors and jobs",
         "What do Ray collectors and Ray self-play jobs cost against local ones, and what "
@@ -230,6 +238,21 @@ TABLES = {
         "Adam implementations",
         "Update batches of the same learner with torch's default (single-tensor), `foreach` "
         "and `fused` Adam, interleaved repeats in one process.",
+    ),
+    "learning_curves/final.csv": Table(
+        "Final commanders against the heuristic",
+        "Each variant's seeds evaluated next to the heuristic and random commanders on the "
+        "same 128 episodes of `paper_s1` (deterministic policies): the return's interquartile "
+        "mean over seeds and the IQM difference from the heuristic, each with a 95% "
+        "stratified bootstrap interval. train minutes: each seed's `perf/train_seconds` "
+        "(collection, updates, prior data and warm start). Two runs shared the two cores "
+        "until the `utd48` run ended; the last `utd12` seed then ran alone for its last "
+        "third. Minutes are listed in seed order.",
+    ),
+    "learning_curves/curves.csv": Table(
+        "Every evaluation point",
+        "16 deterministic episodes per point (stage 0: the easy stage, 1: `paper_s1`); "
+        "train seconds as above.",
     ),
     "selfplay/final.csv": Table(
         "Exploitability of the final mixtures",
