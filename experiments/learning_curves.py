@@ -1,9 +1,9 @@
 """Wall-clock learning curves of the main job under other update schedules.
 
-Question: the main job (`quick` curriculum, `td3_prior`) spends ~95% of its wall time in
+Question: the main job (`quick` curriculum, `td3_prior`) spent ~95% of its wall time in
 48 gradient steps per 256 collected frames. With fewer steps per frame (12 or 24), how
 much training wall time does it save, and does its commander still match the heuristic
-on `paper_s1`?
+on `paper_s1`? (The answer made 12 `td3_prior`'s default.)
 
     python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
     python experiments/learning_curves.py collect
@@ -33,8 +33,8 @@ from pathlib import Path
 import torch
 from result_files import ROOT, default_results, write_results
 
-VARIANTS = {  # name -> overrides of td3_prior
-    "utd48": [],  # the main job as shipped: 48 updates per 256-frame batch
+VARIANTS = {  # name -> overrides of td3_prior (whose default is 12 updates per batch)
+    "utd48": ["agent.collector.updates_per_batch=48"],  # the main job before
     "utd24": ["agent.collector.updates_per_batch=24"],
     "utd12": ["agent.collector.updates_per_batch=12"],
 }

@@ -500,6 +500,7 @@ def index_page(entries: list[tuple[str, Experiment, list[str]]]) -> str:
 README_BLOCKS = {
     "selfplay": ("selfplay/final.csv", {"figure": ("nash_conv lower bound", "meta value")}),
     "learner": ("learner/bench_train.csv", {"agent": ("td3_prior",)}),
+    "learning_curves": ("learning_curves/final.csv", {}),
 }
 """README sections generated from a result file: `<!-- results:NAME -->` ... `<!-- /results -->`,
 each with the rows whose columns hold one of the values given (the page shows them all)."""

@@ -26,12 +26,14 @@ def _policy_of_fresh_process(env: dict[str, str], code: str = "import swarm_marl
     return done.stdout.split("\n")[-2]
 
 
+@pytest.mark.slow  # fresh processes importing torch
 def test_importing_swarm_marl_first_makes_idle_threads_sleep():
     env = threads.policy_environment(threads.TORCH_DEFAULT)
     del env[threads.SWITCH]
     assert _policy_of_fresh_process(env) == "passive PASSIVE"
 
 
+@pytest.mark.slow
 def test_the_switch_and_a_users_own_policy_are_left_alone():
     env = threads.policy_environment(threads.TORCH_DEFAULT)
     assert _policy_of_fresh_process(env) == "torch None"
@@ -41,6 +43,7 @@ def test_the_switch_and_a_users_own_policy_are_left_alone():
     )
 
 
+@pytest.mark.slow
 def test_torch_imported_first_is_reported_not_changed():
     env = threads.policy_environment(threads.TORCH_DEFAULT)
     del env[threads.SWITCH]
