@@ -110,3 +110,5 @@ def test_bench_train_table_and_one_line_errors(capsys):
     assert "TD3 learner on paper_s1" in out and "passive (" in out and "env frames/s" in out
     assert main(["bench", "engine", "--json"]) == 2
     assert "only with the train target" in capsys.readouterr().out
+    assert main(["bench", "train", "--agents", "td3_nosuch"]) == 2
+    assert "td3_nosuch" in capsys.readouterr().out

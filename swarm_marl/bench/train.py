@@ -206,6 +206,8 @@ def benchmark_train(
         problem = f"allowed: {DEVICES_ALLOWED}"
     if problem is not None:
         raise ConfigError(f"bench train: --device {device}: {problem}")
+    for agent in agents:  # a bad preset is one line here, not a failed child process
+        load_run_config(CURRICULUM, agent)
     for agent in agents:
         for policy in policies:
             for condition in conditions:
