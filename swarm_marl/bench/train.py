@@ -8,8 +8,8 @@ spinning beside it for the whole measurement). A fresh process is needed because
 OpenMP reads its wait policy once, at start. Each process builds the preset's
 environment and learner, collects with the preset's collection settings (the
 environment's frames/s, policy included), fills the replay buffer, then times
-`Learner.update` (the training loop's own update path, losses read back every step)
-for a fixed wall time.
+`Learner.update` (the training loop's own update path, losses read once per update
+batch) for a fixed wall time.
 """
 
 from __future__ import annotations
@@ -101,17 +101,17 @@ def measure_learner(
         auto_register_policy_transforms=False,
     )
     frames, collect_seconds, tick = 0, 0.0, time.perf_counter()
+    loss = cfg.loss
     for index, batch in enumerate(collector):
-        loss = cfg.loss
+        if index:  # the first batch pays for the first kernel calls
+            frames += batch.numel()
+            collect_seconds += time.perf_counter() - tick
         learner.replay.extend(
             replay_rows(
                 batch, keys["reward"], keys["done"], loss.reward_scale, loss.n_step, loss.gamma
             )
         )
-        if index:  # the first batch pays for the first kernel calls
-            frames += batch.numel()
-            collect_seconds += time.perf_counter() - tick
-        tick = time.perf_counter()
+        tick = time.perf_counter()  # the next batch's collection starts here
     collector.shutdown()
     if cfg.prior.source != "none":
         prior = collect_prior(

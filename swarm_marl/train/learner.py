@@ -124,7 +124,7 @@ class Learner:
                 _step(self.optimizers["actor"], objective, clip)
                 self.target_updater.step()
                 for key, value in parts.items():
-                    actor_totals[key] = actor_totals[key] + value if key in actor_totals else value
+                    actor_totals[key] = actor_totals.get(key, 0.0) + value
                 actor_steps += 1
         losses = {"loss/qvalue": float(total_q) / steps} if steps else {}
         losses.update({key: float(total) / actor_steps for key, total in actor_totals.items()})

@@ -67,6 +67,11 @@ def test_train_writes_a_complete_run_folder(run_dir: Path):
         "baseline/random/return",
     ):
         assert key in series, key
+    # the training wall time: collection, updates and prior data (none for td3_small)
+    last = {key: series[key][-1][1] for key in series if key.startswith("perf/")}
+    assert last["perf/prior_seconds"] == 0 and last["perf/train_seconds"] > 0
+    parts = last["perf/collect_seconds"] + last["perf/update_seconds"]
+    assert last["perf/train_seconds"] == pytest.approx(parts, rel=1e-4)
     # the baselines play the final evaluation's episodes
     assert series["baseline/heuristic/return"][-1][0] == series["eval/return"][-1][0]
     payload = load_checkpoint(run_dir)
