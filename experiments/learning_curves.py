@@ -37,6 +37,13 @@ VARIANTS = {  # name -> overrides of td3_prior (whose default is 12 updates per 
     "utd48": ["agent.collector.updates_per_batch=48"],  # the main job before
     "utd24": ["agent.collector.updates_per_batch=24"],
     "utd12": ["agent.collector.updates_per_batch=12"],
+    # twice the frames at half the steps per frame: as many updates, more data
+    "utd6_128k": ["agent.collector.updates_per_batch=6", "total_frames=128000"],
+    "utd6_128k_pre500": [
+        "agent.collector.updates_per_batch=6",
+        "total_frames=128000",
+        "agent.prior.pretrain_updates=500",
+    ],
 }
 RUNS = ROOT / "runs" / "learning_curves"
 EPISODES, SCENARIO = 128, "paper_s1"

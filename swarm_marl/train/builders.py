@@ -330,6 +330,17 @@ def _make_ray_collector(
     return collector
 
 
+def check_workers_alive(collector: Any) -> None:
+    """Raise Ray's own error at once where a Ray collector worker is dead (killed, out of
+    memory), instead of waiting for it in the weight-sync group for up to
+    `WEIGHT_SYNC_TIMEOUT`; other collectors have no remote workers and pass."""
+    workers = getattr(collector, "remote_collectors", None)
+    if workers:
+        import ray  # only Ray collectors have remote workers
+
+        ray.get([worker.__ray_ready__.remote() for worker in workers])
+
+
 def online_batch_size(agent: AgentConfig) -> int:
     """Rows of an update batch drawn from online replay (the rest come from prior data)."""
     size = agent.replay.batch_size

@@ -39,6 +39,7 @@ final evaluation the shorter run made.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import multiprocessing
 import time
@@ -524,22 +525,15 @@ class TrainingRun:
             batches = iter(collector)
             while not (stage_changed or stop.requested):
                 tick = time.perf_counter()
-                try:
+                with self._worker_deaths_in_one_line():
                     batch = next(batches, None)
-                except Exception as exc:
-                    if not _is_worker_death(exc):
-                        raise
-                    raise RunFolderError(
-                        f"a collector worker died ({type(exc).__name__}: "
-                        f"{str(exc).splitlines()[0] if str(exc) else 'no message'}); the last "
-                        f"checkpoint is kept: resume with `swarm-marl train --resume "
-                        f"{self.run_dir}`"
-                    ) from None
                 self.timing["collect"] += time.perf_counter() - tick
                 if batch is None:
                     break
                 stage_changed = self._after_batch(batch, stop)
-                collector.update_policy_weights_()
+                with self._worker_deaths_in_one_line():
+                    builders.check_workers_alive(collector)
+                    collector.update_policy_weights_()
                 progress.update(
                     task,
                     completed=self.frames,
@@ -551,10 +545,32 @@ class TrainingRun:
                 self._collection = builders.collector_state(collector, self.env) or UNSAVED
         finally:
             self.collector = None
-            collector.shutdown()
+            try:
+                collector.shutdown()
+            except Exception as exc:  # a dead worker's shutdown: the run's error says it
+                if not _is_worker_death(exc):
+                    raise
         if stage_changed:
             self.env, self._collection = self._make_env(), None
             self.returns = EpisodeReturns(self.reward_key)
+
+    @contextlib.contextmanager
+    def _worker_deaths_in_one_line(self):
+        """A dead collector worker: a checkpoint, then one line with the resume command."""
+        try:
+            yield
+        except Exception as exc:
+            if not _is_worker_death(exc):
+                raise
+            # the learner and replay as they stand; the collection restarts on resume
+            self.collector, self._collection = None, UNSAVED
+            self.save()
+            message = str(exc).splitlines()[0] if str(exc) else "no message"
+            raise RunFolderError(
+                f"a collector worker died ({type(exc).__name__}: {message}); checkpoint "
+                f"saved at {self.frames:,} frames: resume with `swarm-marl train --resume "
+                f"{self.run_dir}`"
+            ) from None
 
     def _collection_policy(self) -> TensorDictSequential:
         """Actor plus exploration noise; with `prior.label_online`, the prior source first,

@@ -4,6 +4,7 @@ weights pushed to the workers after updates."""
 from __future__ import annotations
 
 import math
+import time
 
 import pytest
 import torch
@@ -93,3 +94,44 @@ def test_weights_reach_the_workers_after_an_update(ray_instance):
     expected = math.tanh(0.5)
     assert not torch.allclose(first, torch.full_like(first, expected))
     assert torch.allclose(second, torch.full_like(second, expected), atol=1e-6)
+
+
+def _wait_until_dead(ray, actor) -> None:
+    """`ray.kill` is asynchronous: the worker dies between two batches, as one killed by
+    the system would."""
+    from ray.exceptions import RayActorError
+
+    with pytest.raises(RayActorError):
+        for _ in range(600):
+            ray.get(actor.__ray_ready__.remote())
+            time.sleep(0.1)
+
+
+def test_a_killed_ray_worker_ends_the_run_in_one_line_and_it_resumes(
+    ray_instance, tmp_path, monkeypatch, capsys
+):
+    """A real `ray.kill` of a collector actor mid-run: one line naming the error and the
+    resume command, exit 2, the run folder kept; `--resume` then finishes the run."""
+    from swarm_marl.cli import main
+
+    original_after_batch = TrainingRun._after_batch
+    killed = []
+
+    def after_batch(self, batch, stop):
+        changed = original_after_batch(self, batch, stop)
+        if not killed:
+            killed.append(self.collector.remote_collectors[0])
+            ray_instance.kill(killed[0], no_restart=True)
+            _wait_until_dead(ray_instance, killed[0])
+        return changed
+
+    monkeypatch.setattr(TrainingRun, "_after_batch", after_batch)
+    run = tmp_path / "run"
+    overrides = [item for o in RAY_COLLECTOR for item in ("--set", o)]
+    code = main(["train", "s1_only", "--agent", "td3_small", *overrides, "--run-dir", str(run)])
+    out = capsys.readouterr().out
+    assert killed and code == 2 and "Traceback" not in out
+    assert "collector worker died" in out and "swarm-marl train --resume" in " ".join(out.split())
+    monkeypatch.setattr(TrainingRun, "_after_batch", original_after_batch)
+    assert main(["train", "--resume", str(run)]) == 0
+    assert read_metrics(run / "metrics.csv")["perf/fps"] and (run / "policy.pt").is_file()

@@ -1,5 +1,5 @@
 """A collector worker that dies (a killed Ray actor, its gloo group) ends the run with one
-line saying what happened and how to resume, not a traceback."""
+line saying what happened and how to resume (a checkpoint saved), not a traceback."""
 
 from __future__ import annotations
 
@@ -31,6 +31,7 @@ def test_a_dead_collector_worker_is_one_line_with_the_resume_command(tmp_path, m
     line = next(line for line in out.splitlines() if "collector worker died" in line)
     assert "ActorDiedError: The actor died unexpectedly" in line
     assert "swarm-marl train --resume" in " ".join(out.split())
+    assert (run / "checkpoint.pt").is_file()  # saved as the worker's death is reported
 
 
 def test_other_errors_are_not_taken_for_a_worker_death():
