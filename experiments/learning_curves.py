@@ -7,6 +7,7 @@ on `paper_s1`? (The answer made 12 `td3_prior`'s default.)
 
     python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
     python experiments/learning_curves.py collect
+    python experiments/learning_curves.py time --variants utd6_128k_pre500 [--seeds 1]
 
 `run` trains every variant with `swarm-marl train quick --agent td3_prior --seeds N`
 (the variants side by side, `--parallel` at a time, one torch and one numba thread
@@ -17,6 +18,9 @@ point: frames, training seconds, return), `final.csv` (per variant: the IQM retu
 seeds with its interval, the difference from the heuristic, training minutes) and
 `curves.png` (return against training minutes). Training seconds are the run's own
 `perf/train_seconds`: collection, updates, prior data and warm start (evaluations apart).
+`time` trains a variant's seeds one at a time, alone on the machine with torch's default
+threads (as `make train` runs), and writes `quiet.csv`: each run's training seconds, the
+whole command's wall seconds and the load average when it started.
 """
 
 from __future__ import annotations
@@ -27,6 +31,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -42,6 +47,18 @@ VARIANTS = {  # name -> overrides of td3_prior (whose default is 12 updates per 
     "utd6_128k_pre500": [
         "agent.collector.updates_per_batch=6",
         "total_frames=128000",
+        "agent.prior.pretrain_updates=500",
+    ],
+    "utd6_128k_pre500_n2": [
+        "agent.collector.updates_per_batch=6",
+        "total_frames=128000",
+        "agent.prior.pretrain_updates=500",
+        "agent.loss.n_step=2",
+    ],
+    # four times the frames at a quarter of the steps per frame
+    "utd3_256k_pre500": [
+        "agent.collector.updates_per_batch=3",
+        "total_frames=256000",
         "agent.prior.pretrain_updates=500",
     ],
 }
@@ -81,6 +98,36 @@ def run_variant(name: str, seeds: int) -> None:
         text=True,
     )
     (folder / f"eval{EPISODES}.json").write_text(evaluation.stdout)
+
+
+def time_variant(name: str, seeds: int) -> list[dict]:
+    """Each seed alone, default threads: training seconds and the command's wall time."""
+    rows = []
+    overrides = [item for override in VARIANTS[name] for item in ("--set", override)]
+    for seed in range(seeds):
+        folder = RUNS / "quiet" / name / f"seed{seed}"
+        load = os.getloadavg()[0]
+        start = time.perf_counter()
+        subprocess.run(
+            _cli("train", "quick", "--agent", "td3_prior", "--run-dir", str(folder),
+                 "--overwrite", "--set", f"seed={seed}", *overrides),
+            check=True, stdout=subprocess.DEVNULL,
+        )  # fmt: skip
+        wall = time.perf_counter() - start
+        seconds = _metrics(folder / "metrics.csv")["perf/train_seconds"][-1][1]
+        rows.append(
+            {
+                "variant": name,
+                "overrides": " ".join(VARIANTS[name]),
+                "seed": seed,
+                "train_seconds": round(seconds, 1),
+                "train_minutes": round(seconds / 60, 2),
+                "command_seconds": round(wall, 1),
+                "load_average_at_start": round(load, 2),
+            }
+        )
+        print(f"{name} seed {seed}: {seconds / 60:.2f} min of training, {wall:.0f} s in all")
+    return rows
 
 
 def _metrics(path: Path) -> dict[str, list[tuple[int, float]]]:
@@ -176,7 +223,7 @@ def plot(curves: list[dict], path: Path) -> None:
 def main() -> None:
     global RUNS  # `--runs`: every function reads the root from here
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("command", choices=["run", "collect"])
+    parser.add_argument("command", choices=["run", "collect", "time"])
     parser.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--parallel", type=int, default=2)
@@ -188,6 +235,10 @@ def main() -> None:
         with ThreadPoolExecutor(args.parallel) as pool:
             for future in [pool.submit(run_variant, v, args.seeds) for v in args.variants]:
                 future.result()
+        return
+    if args.command == "time":  # alone, torch's default threads: the hardware columns say so
+        rows = [row for name in args.variants for row in time_variant(name, args.seeds)]
+        write_results(default_results("learning_curves", "quiet"), rows)
         return
     torch.set_num_threads(1)  # the hardware columns describe the runs (one thread each)
     curves = [row for name in VARIANTS if (RUNS / name).is_dir() for row in curve_rows(name)]

@@ -17,9 +17,11 @@ import contextlib
 import os
 import socket
 from collections.abc import Iterator
+from typing import Annotated
 
 import numba
 import torch
+from pydantic import Field
 
 from swarm_marl.config.loading import ConfigError
 from swarm_marl.config.schema import PositiveInt, Section
@@ -38,6 +40,10 @@ class RayConfig(Section):
     the end."""
     num_cpus: PositiveInt | None = None
     """CPUs of a local instance (None: the machine's cores); a cluster brings its own."""
+    worker_niceness: Annotated[int, Field(ge=0, le=19)] = 0
+    """Niceness of a local instance's workers. Ray's own default, 15, makes them yield to
+    every other process on the machine: beside one other job, two collector workers took
+    over 10 minutes to start. A cluster keeps its own (`RAY_worker_niceness=0 ray start`)."""
 
 
 def require_ray(what: str):
@@ -92,6 +98,7 @@ def connect(config: RayConfig, what: str = "ray") -> bool:
                 num_cpus=config.num_cpus or os.cpu_count(),
                 include_dashboard=False,
                 log_to_driver=False,
+                _system_config={"worker_niceness": config.worker_niceness},
             )
             return True
         ray.init(address=address, log_to_driver=False)

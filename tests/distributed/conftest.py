@@ -1,4 +1,6 @@
-"""One local Ray instance (2 CPUs, no dashboard) shared by every Ray test of the session."""
+"""One local Ray instance (2 CPUs, no dashboard) shared by every Ray test of the session,
+started as `cluster.connect` starts one (workers at niceness 0: at Ray's default of 15 they
+starve beside any other job on the machine, and the tests then failed under load)."""
 
 from __future__ import annotations
 
@@ -8,11 +10,9 @@ import pytest
 @pytest.fixture(scope="session")
 def ray_instance():
     ray = pytest.importorskip("ray")
-    if not ray.is_initialized():
-        ray.init(
-            num_cpus=2,
-            include_dashboard=False,
-            log_to_driver=False,
-        )
+    from swarm_marl.cluster import RayConfig, connect
+
+    started = connect(RayConfig(num_cpus=2))
     yield ray
-    ray.shutdown()
+    if started:
+        ray.shutdown()
