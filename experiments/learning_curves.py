@@ -61,6 +61,20 @@ VARIANTS = {  # name -> overrides of td3_prior (whose default is 12 updates per 
         "total_frames=256000",
         "agent.prior.pretrain_updates=500",
     ],
+    "utd3_256k_pre500_n2": [
+        "agent.collector.updates_per_batch=3",
+        "total_frames=256000",
+        "agent.prior.pretrain_updates=500",
+        "agent.loss.n_step=2",
+    ],
+    # the same with a weaker pull towards the heuristic (TD3+BC alpha 1 instead of 0.5)
+    "utd3_256k_pre500_n2_a1": [
+        "agent.collector.updates_per_batch=3",
+        "total_frames=256000",
+        "agent.prior.pretrain_updates=500",
+        "agent.loss.n_step=2",
+        "agent.prior.bc_alpha=1.0",
+    ],
 }
 RUNS = ROOT / "runs" / "learning_curves"
 EPISODES, SCENARIO = 128, "paper_s1"

@@ -129,10 +129,11 @@ EXPERIMENTS = {
     ),
     "learning_curves": Experiment(
         "The main job with fewer updates per frame",
-        "The main job (`quick`, `td3_prior`) spends most of its wall time in 48 gradient steps "
-        "per 256-frame batch. With 12, how much training wall time does it save, and does its "
-        "commander still match the heuristic on `paper_s1`? Curves: "
-        "[`curves.png`](learning_curves/curves.png).",
+        "The main job (`quick`, `td3_prior`) spends most of its wall time in gradient steps. "
+        "With fewer steps per frame (48, 12, 6, 3 per 256-frame batch, the fewer the more "
+        "frames), a shorter warm start (500 updates instead of 2,000) and 2-step returns, "
+        "how much training wall time does it take, and how does its commander compare with "
+        "the heuristic on `paper_s1`? Curves: [`curves.png`](learning_curves/curves.png).",
         "experiments/learning_curves.py",
     ),
     "ray_bench": Experiment(
@@ -245,9 +246,17 @@ TABLES = {
         "same 128 episodes of `paper_s1` (deterministic policies): the return's interquartile "
         "mean over seeds and the IQM difference from the heuristic, each with a 95% "
         "stratified bootstrap interval. train minutes: each seed's `perf/train_seconds` "
-        "(collection, updates, prior data and warm start). Two runs shared the two cores "
-        "until the `utd48` run ended; the last `utd12` seed then ran alone for its last "
-        "third. Minutes are listed in seed order.",
+        "(collection, updates, prior data and warm start), in seed order. Two variants ran "
+        "side by side (one torch thread each), their seeds one after another, often beside "
+        "other work (a Ray test, the test suite): the minutes compare runs only roughly; "
+        "see `quiet.csv` for runs alone.",
+    ),
+    "learning_curves/quiet.csv": Table(
+        "Training time alone",
+        "`learning_curves.py time`: one run at a time with nothing else on the machine and "
+        "torch's default threads, as `make train` runs: the run's `perf/train_seconds`, the "
+        "whole command's wall time (set-up, evaluations and baselines included) and the "
+        "1-minute load average when it started.",
     ),
     "learning_curves/curves.csv": Table(
         "Every evaluation point",

@@ -82,7 +82,15 @@ def test_bench_report_starts_with_the_header_and_rejects_unknown_targets(monkeyp
         list(bench_report(["nothing"], BenchOptions()))
 
 
-def test_bench_train_json_has_quiet_and_contended_per_preset(capsys):
+def test_bench_train_json_has_quiet_and_contended_per_preset(capsys, monkeypatch):
+    # the four measurements in this process (the child process and the competing one are
+    # the next test's): the JSON's layout is what is checked here
+    from swarm_marl.bench import train as bench_train
+
+    def in_process(agent, seconds, device, policy, condition):
+        return bench_train.measure_learner(agent, seconds, device, policy, condition, 1)
+
+    monkeypatch.setattr(bench_train, "_measure_in_child", in_process)
     argv = ["bench", "train", "--agents", "td3_small", "--seconds", "0.1", "--json"]
     assert main(argv) == 0
     summary = json.loads(capsys.readouterr().out)
@@ -105,9 +113,11 @@ def test_bench_train_json_has_quiet_and_contended_per_preset(capsys):
 
 def test_bench_train_table_and_one_line_errors(capsys):
     argv = ["bench", "train", "--agents", "td3_small", "--seconds", "0.1"]
-    assert main([*argv, "--policies", "passive", "--conditions", "quiet"]) == 0
+    # a child process beside a competing one: the whole path of a contended row
+    assert main([*argv, "--policies", "passive", "--conditions", "contended"]) == 0
     out = capsys.readouterr().out
     assert "TD3 learner on paper_s1" in out and "passive (" in out and "env frames/s" in out
+    assert "contended" in out
     assert main(["bench", "engine", "--json"]) == 2
     assert "only with the train target" in capsys.readouterr().out
     assert main(["bench", "train", "--agents", "td3_nosuch"]) == 2
