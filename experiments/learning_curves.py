@@ -1,9 +1,11 @@
 """Wall-clock learning curves of the main job under other update schedules.
 
-Question: the main job (`quick` curriculum, `td3_prior`) spent ~95% of its wall time in
-48 gradient steps per 256 collected frames. With fewer steps per frame (12 or 24), how
-much training wall time does it save, and does its commander still match the heuristic
-on `paper_s1`? (The answer made 12 `td3_prior`'s default.)
+Question: the main job (`quick` curriculum, `td3_prior`) spends most of its wall time in
+gradient steps. With fewer steps per collected frame (48, 12, 6 or 3 per 256-frame
+batch; the fewer, the more frames), a shorter warm start and 2-step returns, how much
+training wall time does it take, and how does its commander compare with the heuristic
+on `paper_s1`? (The answers made 12, then 6 with 128k frames, a 500-update warm start
+and 2-step returns the defaults.)
 
     python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
     python experiments/learning_curves.py collect
@@ -38,43 +40,32 @@ from pathlib import Path
 import torch
 from result_files import ROOT, default_results, write_results
 
-VARIANTS = {  # name -> overrides of td3_prior (whose default is 12 updates per batch)
-    "utd48": ["agent.collector.updates_per_batch=48"],  # the main job before
-    "utd24": ["agent.collector.updates_per_batch=24"],
-    "utd12": ["agent.collector.updates_per_batch=12"],
+
+def _variant(updates: int, frames: int = 64_000, warm_start: int = 2_000, n_step: int = 1,
+             bc_alpha: float = 0.5) -> list[str]:  # fmt: skip
+    """Every setting the variants change, stated in full (td3_prior's defaults move)."""
+    return [
+        f"agent.collector.updates_per_batch={updates}",
+        f"total_frames={frames}",
+        f"agent.prior.pretrain_updates={warm_start}",
+        f"agent.loss.n_step={n_step}",
+        f"agent.prior.bc_alpha={bc_alpha}",
+    ]
+
+
+VARIANTS = {  # name -> overrides of td3_prior
+    "utd48": _variant(48),  # the main job until 12 replaced it
+    "utd24": _variant(24),
+    "utd12": _variant(12),  # the main job until utd6_128k_pre500_n2 replaced it
     # twice the frames at half the steps per frame: as many updates, more data
-    "utd6_128k": ["agent.collector.updates_per_batch=6", "total_frames=128000"],
-    "utd6_128k_pre500": [
-        "agent.collector.updates_per_batch=6",
-        "total_frames=128000",
-        "agent.prior.pretrain_updates=500",
-    ],
-    "utd6_128k_pre500_n2": [
-        "agent.collector.updates_per_batch=6",
-        "total_frames=128000",
-        "agent.prior.pretrain_updates=500",
-        "agent.loss.n_step=2",
-    ],
+    "utd6_128k": _variant(6, 128_000),
+    "utd6_128k_pre500": _variant(6, 128_000, 500),
+    "utd6_128k_pre500_n2": _variant(6, 128_000, 500, 2),  # the main job (td3_prior, quick)
     # four times the frames at a quarter of the steps per frame
-    "utd3_256k_pre500": [
-        "agent.collector.updates_per_batch=3",
-        "total_frames=256000",
-        "agent.prior.pretrain_updates=500",
-    ],
-    "utd3_256k_pre500_n2": [
-        "agent.collector.updates_per_batch=3",
-        "total_frames=256000",
-        "agent.prior.pretrain_updates=500",
-        "agent.loss.n_step=2",
-    ],
+    "utd3_256k_pre500": _variant(3, 256_000, 500),
+    "utd3_256k_pre500_n2": _variant(3, 256_000, 500, 2),
     # the same with a weaker pull towards the heuristic (TD3+BC alpha 1 instead of 0.5)
-    "utd3_256k_pre500_n2_a1": [
-        "agent.collector.updates_per_batch=3",
-        "total_frames=256000",
-        "agent.prior.pretrain_updates=500",
-        "agent.loss.n_step=2",
-        "agent.prior.bc_alpha=1.0",
-    ],
+    "utd3_256k_pre500_n2_a1": _variant(3, 256_000, 500, 2, 1.0),
 }
 RUNS = ROOT / "runs" / "learning_curves"
 EPISODES, SCENARIO = 128, "paper_s1"
@@ -120,6 +111,10 @@ def time_variant(name: str, seeds: int) -> list[dict]:
     overrides = [item for override in VARIANTS[name] for item in ("--set", override)]
     for seed in range(seeds):
         folder = RUNS / "quiet" / name / f"seed{seed}"
+        for _ in range(60):  # up to 5 minutes for the previous run's load to fade
+            if os.getloadavg()[0] < 0.5:
+                break
+            time.sleep(5)
         load = os.getloadavg()[0]
         start = time.perf_counter()
         subprocess.run(

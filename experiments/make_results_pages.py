@@ -256,7 +256,9 @@ TABLES = {
         "`learning_curves.py time`: one run at a time with nothing else on the machine and "
         "torch's default threads, as `make train` runs: the run's `perf/train_seconds`, the "
         "whole command's wall time (set-up, evaluations and baselines included) and the "
-        "1-minute load average when it started.",
+        "1-minute load average when it started. overrides: as run, against `td3_prior` and "
+        "`quick` as they were then (12 updates per batch, 2,000 warm-start updates, one-step "
+        "targets, 64k frames); `learning_curves.py` now states every setting in full.",
     ),
     "learning_curves/curves.csv": Table(
         "Every evaluation point",
@@ -509,7 +511,10 @@ def index_page(entries: list[tuple[str, Experiment, list[str]]]) -> str:
 README_BLOCKS = {
     "selfplay": ("selfplay/final.csv", {"figure": ("nash_conv lower bound", "meta value")}),
     "learner": ("learner/bench_train.csv", {"agent": ("td3_prior",)}),
-    "learning_curves": ("learning_curves/final.csv", {}),
+    "learning_curves": (
+        "learning_curves/final.csv",
+        {"variant": ("utd12", "utd6_128k_pre500_n2")},
+    ),
 }
 """README sections generated from a result file: `<!-- results:NAME -->` ... `<!-- /results -->`,
 each with the rows whose columns hold one of the values given (the page shows them all)."""
