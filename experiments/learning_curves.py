@@ -9,7 +9,7 @@ and 2-step returns the defaults.)
 
     python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
     python experiments/learning_curves.py collect
-    python experiments/learning_curves.py time --variants utd6_128k_pre500 [--seeds 1]
+    python experiments/learning_curves.py time --variants utd12 utd6_128k_pre500_n2 [--seeds 1]
 
 `run` trains every variant with `swarm-marl train quick --agent td3_prior --seeds N`
 (the variants side by side, `--parallel` at a time, one torch and one numba thread
@@ -77,13 +77,18 @@ def _env() -> dict[str, str]:
     return {**os.environ, **threads}
 
 
+def _set_flags(name: str) -> list[str]:
+    """`--set KEY=VALUE` for each of a variant's overrides."""
+    return [item for override in VARIANTS[name] for item in ("--set", override)]
+
+
 def _cli(*arguments: str) -> list[str]:
     return [sys.executable, "-m", "swarm_marl.cli", *arguments]
 
 
 def run_variant(name: str, seeds: int) -> None:
     folder = RUNS / name
-    overrides = [item for override in VARIANTS[name] for item in ("--set", override)]
+    overrides = _set_flags(name)
     train = _cli("train", "quick", "--agent", "td3_prior", "--seeds", str(seeds))
     log = (RUNS / f"{name}.log").open("a")
     subprocess.run(
@@ -108,7 +113,7 @@ def run_variant(name: str, seeds: int) -> None:
 def time_variant(name: str, seeds: int) -> list[dict]:
     """Each seed alone, default threads: training seconds and the command's wall time."""
     rows = []
-    overrides = [item for override in VARIANTS[name] for item in ("--set", override)]
+    overrides = _set_flags(name)
     for seed in range(seeds):
         folder = RUNS / "quiet" / name / f"seed{seed}"
         for _ in range(60):  # up to 5 minutes for the previous run's load to fade
