@@ -53,6 +53,7 @@ def _variant(updates: int, frames: int = 64_000, warm_start: int = 2_000, n_step
     ]
 
 
+S1_ONLY = ["curriculum.stages.0.promotion.frames=128000", "curriculum.eval_every_frames=8000"]
 VARIANTS = {  # name -> overrides of td3_prior
     "utd48": _variant(48),  # the main job until 12 replaced it
     "utd24": _variant(24),
@@ -66,7 +67,13 @@ VARIANTS = {  # name -> overrides of td3_prior
     "utd3_256k_pre500_n2": _variant(3, 256_000, 500, 2),
     # the same with a weaker pull towards the heuristic (TD3+BC alpha 1 instead of 0.5)
     "utd3_256k_pre500_n2_a1": _variant(3, 256_000, 500, 2, 1.0),
+    # paper_s1 from the first frame (curriculum s1_only: no easy stage, so the warm start
+    # clones the S1 heuristic and the critics learn S1 from the start), alpha 0.5 and 1
+    "s1only_utd6_128k_pre500_n2": [*_variant(6, 128_000, 500, 2), *S1_ONLY],
+    "s1only_utd6_128k_pre500_n2_a1": [*_variant(6, 128_000, 500, 2, 1.0), *S1_ONLY],
 }
+CURRICULA = {name: "s1_only" for name in VARIANTS if name.startswith("s1only")}
+"""The curriculum of each variant that does not train on `quick`."""
 RUNS = ROOT / "runs" / "learning_curves"
 EPISODES, SCENARIO = 128, "paper_s1"
 CONDITIONS = "{parallel} runs at a time, one torch and one numba thread each"
@@ -82,6 +89,16 @@ def _set_flags(name: str) -> list[str]:
     return [item for override in VARIANTS[name] for item in ("--set", override)]
 
 
+def _curriculum(name: str) -> str:
+    return CURRICULA.get(name, "quick")
+
+
+def _described(name: str) -> str:
+    """A variant's curriculum (where not `quick`) and overrides, for the tables."""
+    prefix = [f"curriculum {CURRICULA[name]}:"] if name in CURRICULA else []
+    return " ".join([*prefix, *VARIANTS[name]]) or "(none)"
+
+
 def _cli(*arguments: str) -> list[str]:
     return [sys.executable, "-m", "swarm_marl.cli", *arguments]
 
@@ -89,7 +106,7 @@ def _cli(*arguments: str) -> list[str]:
 def run_variant(name: str, seeds: int) -> None:
     folder = RUNS / name
     overrides = _set_flags(name)
-    train = _cli("train", "quick", "--agent", "td3_prior", "--seeds", str(seeds))
+    train = _cli("train", _curriculum(name), "--agent", "td3_prior", "--seeds", str(seeds))
     log = (RUNS / f"{name}.log").open("a")
     subprocess.run(
         [*train, "--run-dir", str(folder), *overrides],
@@ -123,7 +140,7 @@ def time_variant(name: str, seeds: int) -> list[dict]:
         load = os.getloadavg()[0]
         start = time.perf_counter()
         subprocess.run(
-            _cli("train", "quick", "--agent", "td3_prior", "--run-dir", str(folder),
+            _cli("train", _curriculum(name), "--agent", "td3_prior", "--run-dir", str(folder),
                  "--overwrite", "--set", f"seed={seed}", *overrides),
             check=True, stdout=subprocess.DEVNULL,
         )  # fmt: skip
@@ -132,7 +149,7 @@ def time_variant(name: str, seeds: int) -> list[dict]:
         rows.append(
             {
                 "variant": name,
-                "overrides": " ".join(VARIANTS[name]),
+                "overrides": _described(name),
                 "seed": seed,
                 "train_seconds": round(seconds, 1),
                 "train_minutes": round(seconds / 60, 2),
@@ -189,7 +206,7 @@ def final_row(name: str, curves: list[dict], parallel: int) -> dict | None:
     minutes = [last[seed] / 60 for seed in sorted(last, key=int)]  # in seed order
     return {
         "variant": name,
-        "overrides": " ".join(VARIANTS[name]) or "(none)",
+        "overrides": _described(name),
         "scenario": SCENARIO,
         "episodes": EPISODES,
         "training_seeds": len(last),
