@@ -22,14 +22,18 @@ setup: $(STAMP)
 train: setup
 	$(BIN)/swarm-marl train quick --agent td3_prior
 
+# The suite runs on TEST_WORKERS processes (pytest-xdist; the Ray tests share one).
+TEST_WORKERS ?= 2
+PYTEST_PARALLEL := -n $(TEST_WORKERS) --dist loadgroup
+
 test: setup
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
 
 # The suite without the tests marked `slow` (training runs, self-play, Ray, third-party
 # trainers, the scenario-wide checkers): under 3 minutes on 2 cores once the kernels are
 # compiled. `make test` and CI run everything.
 test-fast: setup
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest $(PYTEST_PARALLEL) -m "not slow"
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -159,6 +159,11 @@ class PriorConfig(Section):
     pretrain_lr: PositiveFloat = 1e-3
     """Learning rate of the warm start's cloning steps (an optimiser of their own; the
     actor's TD3 optimiser starts afterwards)."""
+    q_filter: bool = False
+    """The Q-filter (Nair et al. 2018): the cloning term covers only the prior rows where
+    the first critic rates the stored action above the actor's, so the actor may leave the
+    reference where the critic finds better (needs `bc_alpha` > 0; not with
+    `label_online`)."""
     label_online: bool = False
     """DAgger-style cloning (Ross et al. 2011): the source also labels every state the
     collector visits with its own action, and the cloning term covers every row of an
@@ -192,6 +197,16 @@ class AgentConfig(Section):
     @model_validator(mode="after")
     def _online_labels_need_a_labeller(self) -> AgentConfig:
         prior = self.prior
+        if prior.q_filter and (prior.source == "none" or prior.bc_alpha == 0):
+            raise ValueError(
+                "agent.prior.q_filter: filters the cloning term; needs a prior source "
+                "('heuristic' or 'policy:<path>') and agent.prior.bc_alpha > 0"
+            )
+        if prior.q_filter and prior.label_online:
+            raise ValueError(
+                "agent.prior.q_filter: filters the prior rows' cloning; "
+                "agent.prior.label_online clones every row: choose one"
+            )
         if not prior.label_online:
             return self
         if prior.source == "none" or prior.bc_alpha == 0:

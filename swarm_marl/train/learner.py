@@ -14,7 +14,7 @@ import torch
 
 import swarm_marl.train.builders as builders
 from swarm_marl.train.config import RunConfig
-from swarm_marl.train.prior import behaviour_cloning_loss, teacher_key
+from swarm_marl.train.prior import behaviour_cloning_loss, stored_action_values, teacher_key
 from swarm_marl.train.stopping import StopRequest
 
 
@@ -87,19 +87,26 @@ class Learner:
 
     def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows, or
-        on every row when online states are labelled), and its parts (detached)."""
-        actor_loss, _ = self.loss.actor_loss(sample)
+        on every row when online states are labelled; with `q_filter` only on the prior rows
+        whose stored action the critic rates above the actor's), and its parts (detached)."""
+        actor_loss, metadata = self.loss.actor_loss(sample)
         alpha = agent.prior.bc_alpha
         if self.prior is None or alpha == 0:
             return actor_loss, {"loss/actor": actor_loss.detach()}
+        parts = {"loss/actor": actor_loss.detach()}
         if agent.prior.label_online:  # every row carries the reference's action
             bc = behaviour_cloning_loss(self.actor, sample, self.side, teacher_key(self.side))
         else:
             from_prior = builders.prior_batch_size(agent)
             rows = sample[sample.shape[0] - from_prior :]
-            bc = behaviour_cloning_loss(self.actor, rows, self.side)
+            keep = None
+            if agent.prior.q_filter:  # clone only where the critic prefers the prior's action
+                actor_values = metadata["state_action_value_actor"][0, -from_prior:]
+                keep = stored_action_values(self.loss, rows) > actor_values
+                parts["loss/bc_kept"] = keep.float().mean()
+            bc = behaviour_cloning_loss(self.actor, rows, self.side, keep=keep)
         scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
-        return scale * actor_loss + bc, {"loss/actor": actor_loss.detach(), "loss/bc": bc.detach()}
+        return scale * actor_loss + bc, {**parts, "loss/bc": bc.detach()}
 
     def update(self, agent, updates_done: int, stop: StopRequest) -> tuple[dict[str, float], int]:
         """Up to `updates_per_batch` TD3 steps (critic every step; actor and targets every

@@ -144,14 +144,31 @@ def collect_prior(
 
 
 def behaviour_cloning_loss(
-    actor, sample: TensorDictBase, side: str = "commander", target_key=None
+    actor,
+    sample: TensorDictBase,
+    side: str = "commander",
+    target_key=None,
+    keep: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Mean squared distance between the actor's action and the stored one on `sample`
-    (the row's action, or the entry at `target_key`, e.g. `teacher_key(side)`)."""
+    (the row's action, or the entry at `target_key`, e.g. `teacher_key(side)`); with
+    `keep` (one bool per row) the rows left out count as zero distance."""
     action_key = side_keys(side)["action"]
     target = sample.get(action_key if target_key is None else target_key)
     predicted = actor(sample.exclude(action_key)).get(action_key)
-    return (predicted - target).pow(2).mean()
+    if keep is None:
+        return (predicted - target).pow(2).mean()
+    per_row = (predicted - target).pow(2).flatten(1).mean(1)
+    return (per_row * keep).mean()
+
+
+def stored_action_values(loss, sample: TensorDictBase) -> torch.Tensor:
+    """The first critic's Q(s, a) of the rows' stored actions, without gradient (the
+    Q-filter of Nair et al. 2018 compares it with Q(s, pi(s)))."""
+    inputs = sample.select(*loss.qvalue_network.in_keys, strict=False)
+    with torch.no_grad(), loss.qvalue_network_params[0].to_module(loss.qvalue_network):
+        values = loss.qvalue_network(inputs).get(loss.tensor_keys.state_action_value)
+    return values.squeeze(-1)
 
 
 __all__ = [
@@ -160,5 +177,6 @@ __all__ = [
     "behaviour_cloning_loss",
     "collect_prior",
     "prior_policy",
+    "stored_action_values",
     "teacher_key",
 ]

@@ -4,6 +4,8 @@ starve beside any other job on the machine, and the tests then failed under load
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 
@@ -16,3 +18,12 @@ def ray_instance():
     yield ray
     if started:
         ray.shutdown()
+
+
+def pytest_collection_modifyitems(items):
+    """Under pytest-xdist (`--dist loadgroup`), every Ray test runs on one worker, which
+    starts the one Ray instance (two instances would share the same two cores)."""
+    here = Path(__file__).parent
+    for item in items:
+        if here in Path(item.path).parents:
+            item.add_marker(pytest.mark.xdist_group("ray"))

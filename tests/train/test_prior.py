@@ -16,6 +16,7 @@ from swarm_marl.train.prior import (
     TeacherLabels,
     behaviour_cloning_loss,
     collect_prior,
+    stored_action_values,
     teacher_key,
 )
 from swarm_marl.train.stopping import StopRequest
@@ -250,6 +251,61 @@ def test_with_online_labels_the_cloning_term_covers_every_row_of_a_batch():
     first_prior_row = sample.shape[0] - builders.prior_batch_size(config.agent)
     prior_rows_only = behaviour_cloning_loss(learner.actor, sample[first_prior_row:]).item()
     assert parts["loss/bc"] != pytest.approx(prior_rows_only)
+
+
+def _q_filter_learner():
+    torch.manual_seed(0)
+    config = _config("agent.prior.bc_alpha=0.5", "agent.prior.q_filter=true")
+    env = _stage_env(config)
+    learner = Learner.build(config, env)
+    learner.replay.extend(collect_prior(_stage_env(config, seed=9), 64, 32, 0.1))
+    learner.set_prior(collect_prior(env, 64, 32, 0.1))
+    return config, learner
+
+
+def test_the_q_filter_clones_only_the_prior_rows_the_critic_rates_above_the_actor():
+    config, learner = _q_filter_learner()
+    sample = learner.sample(config.agent)
+    rows = sample[sample.shape[0] - builders.prior_batch_size(config.agent) :]
+    _, parts = learner.actor_objective(config.agent, sample)
+    # the critic's own view, computed here without the loss's vmap
+    params, value = (
+        learner.loss.qvalue_network_params[0],
+        learner.loss.tensor_keys.state_action_value,
+    )
+    with torch.no_grad(), params.to_module(learner.loss.qvalue_network):
+        stored = learner.loss.qvalue_network(rows.clone()).get(value)
+        acted = learner.loss.qvalue_network(learner.actor(rows.exclude(ACTION))).get(value)
+    keep = stored.squeeze(-1) > acted.squeeze(-1)
+    assert 0 < keep.sum() < keep.numel(), "the check needs rows on both sides"
+    torch.testing.assert_close(stored_action_values(learner.loss, rows), stored.squeeze(-1))
+    predicted = learner.actor(rows.exclude(ACTION)).get(ACTION).detach()
+    per_row = (predicted - rows.get(ACTION)).pow(2).flatten(1).mean(1)
+    assert parts["loss/bc"].item() == pytest.approx((per_row * keep).mean().item(), rel=1e-5)
+    assert parts["loss/bc_kept"].item() == pytest.approx(keep.float().mean().item())
+    unfiltered = behaviour_cloning_loss(learner.actor, rows).item()
+    assert parts["loss/bc"].item() < unfiltered
+
+
+def test_a_q_filtered_update_logs_the_share_of_prior_rows_kept():
+    config, learner = _q_filter_learner()
+    with StopRequest() as stop:
+        losses, _ = learner.update(config.agent, 0, stop)
+    assert 0.0 <= losses["loss/bc_kept"] <= 1.0
+    assert {"loss/qvalue", "loss/actor", "loss/bc"} <= set(losses)
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["agent.prior.source=none", "agent.prior.bc_alpha=0.5"], "needs a prior source"),
+        (["agent.prior.bc_alpha=0"], "bc_alpha > 0"),
+        (["agent.prior.bc_alpha=0.5", "agent.prior.label_online=true"], "choose one"),
+    ],
+)
+def test_the_q_filter_needs_prior_rows_and_a_cloning_term(options, message):
+    with pytest.raises(ConfigError, match=rf"agent\.prior\.q_filter.*{message}"):
+        _config("agent.prior.q_filter=true", *options)
 
 
 def test_a_run_with_online_labels_stores_the_heuristic_action_of_every_state(tmp_path):
