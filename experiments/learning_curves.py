@@ -53,6 +53,7 @@ def _variant(updates: int, frames: int = 64_000, warm_start: int = 2_000, n_step
     ]
 
 
+Q_FILTER = "agent.prior.q_filter=true"
 S1_ONLY = ["curriculum.stages.0.promotion.frames=128000", "curriculum.eval_every_frames=8000"]
 VARIANTS = {  # name -> overrides of td3_prior
     "utd48": _variant(48),  # the main job until 12 replaced it
@@ -71,6 +72,10 @@ VARIANTS = {  # name -> overrides of td3_prior
     # clones the S1 heuristic and the critics learn S1 from the start), alpha 0.5 and 1
     "s1only_utd6_128k_pre500_n2": [*_variant(6, 128_000, 500, 2), *S1_ONLY],
     "s1only_utd6_128k_pre500_n2_a1": [*_variant(6, 128_000, 500, 2, 1.0), *S1_ONLY],
+    # the cloning term only where the critic rates the heuristic's action above the
+    # actor's (the Q-filter), on quick and on S1 only
+    "utd6_128k_pre500_n2_qf": [*_variant(6, 128_000, 500, 2), Q_FILTER],
+    "s1only_utd6_128k_pre500_n2_qf": [*_variant(6, 128_000, 500, 2), *S1_ONLY, Q_FILTER],
 }
 CURRICULA = {name: "s1_only" for name in VARIANTS if name.startswith("s1only")}
 """The curriculum of each variant that does not train on `quick`."""
