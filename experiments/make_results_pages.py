@@ -128,12 +128,14 @@ EXPERIMENTS = {
         "experiments/learner_bench.py",
     ),
     "learning_curves": Experiment(
-        "The main job with fewer updates per frame",
+        "The main job's update schedule and cloning term",
         "The main job (`quick`, `td3_prior`) spends most of its wall time in gradient steps. "
         "With fewer steps per frame (48, 12, 6, 3 per 256-frame batch, the fewer the more "
-        "frames), a shorter warm start (500 updates instead of 2,000) and 2-step returns, "
-        "how much training wall time does it take, and how does its commander compare with "
-        "the heuristic on `paper_s1`? Curves: [`curves.png`](learning_curves/curves.png).",
+        "frames), a shorter warm start (500 updates instead of 2,000), 2-step returns, "
+        "`paper_s1` from the first frame (no easy stage) or the cloning term only where the "
+        "critic prefers the heuristic's action (the Q-filter), how much training wall time "
+        "does it take, and how does its commander compare with the heuristic on "
+        "`paper_s1`? Curves: [`curves.png`](learning_curves/curves.png).",
         "experiments/learning_curves.py",
     ),
     "ray_bench": Experiment(
@@ -234,6 +236,13 @@ TABLES = {
         "Self CPU time of the aten operators of `td3_prior` updates (torch.profiler over four "
         "update batches after a warm-up; the profiler's own overhead inflates the total), "
         "grouped by operator name.",
+    ),
+    "learner/same_weights.csv": Table(
+        "The same weights before and after the thread-policy and sync changes",
+        "`experiments/same_weights.py`: the main job's agent trained from seed 0 at each "
+        "commit with the same settings (one torch and one numba thread), its final policy "
+        "weights compared with the first commit's: the largest absolute difference, "
+        "whether every tensor is bit-identical, and the 16-episode evaluation returns.",
     ),
     "learner/adam.csv": Table(
         "Adam implementations",

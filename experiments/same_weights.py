@@ -7,13 +7,14 @@ the code before them, right after them and the current code give the same weight
 
     python experiments/same_weights.py [--commits A B ...] [--frames 12288]
 
-Each commit is checked out into a temporary worktree and trains the main job's agent
-(`quick`, `td3_prior`) with every setting that has moved since stated in full, one
-torch and one numba thread, from seed 0, across the easy stage into `paper_s1`. The
-script compares each run's final policy weights and evaluation returns with the first
-commit's and writes `docs/results/learner/same_weights.csv`: per commit, the largest
-absolute weight difference, whether every tensor is bit-identical and the evaluation
-returns (16 episodes at each evaluation point).
+Each commit is checked out in turn into one worktree (`runs/same_weights/tree`) and
+trains the main job's agent (`quick`, `td3_prior`) with every setting that has moved
+since stated in full, one torch and one numba thread, from seed 0, across the easy stage
+into `paper_s1` (run folders kept beside the worktree). The script compares each run's
+final policy weights and evaluation returns with the first commit's and writes
+`docs/results/learner/same_weights.csv`: per commit, the largest absolute weight
+difference, whether every tensor is bit-identical and the evaluation returns (16
+episodes at each evaluation point).
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ import csv
 import os
 import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 import torch
@@ -50,24 +50,25 @@ def _git(*arguments: str, cwd: Path = ROOT) -> str:
 
 
 def train_at(commit: str, frames: int, folder: Path) -> Path:
-    """Train at `commit` in a temporary worktree; the run folder."""
-    tree = folder / f"tree-{commit.replace('^', '_parent')}"
-    _git("worktree", "add", "--detach", "--force", str(tree), commit)
-    run = folder / f"run-{tree.name}"
-    flags = [
-        item for setting in [*SETTINGS, f"total_frames={frames}"] for item in ("--set", setting)
-    ]
+    """Train at `commit` (a full hash) in `folder`'s worktree, checked out at each commit
+    in turn (numba's cache of unchanged kernels carries over); the run folder, kept
+    where it is already trained."""
+    tree, run = folder / "tree", folder / f"run-{commit[:12]}-{frames}"
+    if (run / "policy.pt").is_file():
+        return run
+    if not tree.is_dir():
+        _git("worktree", "add", "--detach", "--force", str(tree), commit)
+    _git("checkout", "--quiet", "--detach", commit, cwd=tree)
+    settings = [*SETTINGS, f"total_frames={frames}"]
+    flags = [item for setting in settings for item in ("--set", setting)]
     command = [sys.executable, "-m", "swarm_marl.cli", "train", "quick", "--agent", "td3_prior"]
-    try:
-        subprocess.run(
-            [*command, "--run-dir", str(run), *flags],
-            cwd=tree,  # `python -m` imports swarm_marl from the working directory first
-            env={**os.environ, **THREADS, "PYTHONPATH": str(tree)},
-            check=True,
-            stdout=subprocess.DEVNULL,
-        )
-    finally:
-        _git("worktree", "remove", "--force", str(tree))
+    subprocess.run(
+        [*command, "--run-dir", str(run), "--overwrite", *flags],
+        cwd=tree,  # `python -m` imports swarm_marl from the working directory first
+        env={**os.environ, **THREADS, "PYTHONPATH": str(tree)},
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
     return run
 
 
@@ -82,21 +83,24 @@ def _eval_returns(run: Path) -> list[float]:
     return [round(float(row["value"]), 6) for row in rows]
 
 
-def compare(runs: dict[str, Path]) -> list[dict]:
-    """Each run against the first: the largest weight difference and the eval returns."""
+def compare(runs: dict[tuple[str, str], Path]) -> list[dict]:
+    """Each run (by commit as named and as resolved) against the first: the largest weight
+    difference and the eval returns."""
     first = next(iter(runs.values()))
     reference = _weights(first)
     rows = []
-    for commit, run in runs.items():
+    for (commit, resolved), run in runs.items():
         weights = _weights(run)
         if weights.keys() != reference.keys():
             raise SystemExit(f"{commit}: the policy's tensors differ in names from the first")
-        largest = max((weights[k] - reference[k]).abs().max().item() for k in reference)
+        largest = max(
+            (weights[k].double() - reference[k].double()).abs().max().item() for k in reference
+        )
         identical = all(torch.equal(weights[k], reference[k]) for k in reference)
         rows.append(
             {
                 "commit": commit,
-                "resolved": _git("rev-parse", "--short", commit),
+                "resolved": resolved[:7],
                 "settings": " ".join(SETTINGS),
                 "frames": int(_final_frames(run)),
                 "max_abs_weight_difference": largest,
@@ -117,13 +121,14 @@ def main() -> None:
     parser.add_argument("--commits", nargs="+", default=[BEFORE_THREADS, AFTER_SYNC, "HEAD"])
     parser.add_argument("--frames", type=int, default=12_288)
     parser.add_argument("--results", type=Path, default=RESULTS / "learner")
+    parser.add_argument("--runs", type=Path, default=ROOT / "runs" / "same_weights")
     args = parser.parse_args()
-    with tempfile.TemporaryDirectory(prefix="same-weights-") as scratch:
-        runs = {}
-        for commit in args.commits:
-            print(f"training at {commit} ...", flush=True)
-            runs[commit] = train_at(commit, args.frames, Path(scratch))
-        rows = compare(runs)
+    runs = {}
+    for commit in args.commits:  # resolved first: HEAD may move while they train
+        resolved = _git("rev-parse", commit)
+        print(f"training at {commit} ({resolved[:7]}) ...", flush=True)
+        runs[commit, resolved] = train_at(resolved, args.frames, args.runs)
+    rows = compare(runs)
     for row in rows:
         print(
             f"{row['commit']} ({row['resolved']}): largest weight difference "
