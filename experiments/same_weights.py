@@ -27,6 +27,8 @@ import sys
 from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from result_files import RESULTS, ROOT, write_results
 
 BEFORE_THREADS = "a15a838^"
