@@ -27,7 +27,7 @@ TEST_WORKERS ?= 2
 PYTEST_PARALLEL := -n $(TEST_WORKERS) --dist loadgroup
 
 test: setup
-	$(BIN)/python -m pytest $(PYTEST_PARALLEL)
+	$(BIN)/python -m pytest $(PYTEST_PARALLEL) --durations=15
 
 # The suite without the tests marked `slow` (training runs, self-play, Ray, third-party
 # trainers, the scenario-wide checkers): under 3 minutes on 2 cores once the kernels are
