@@ -195,18 +195,25 @@ class AgentConfig(Section):
     prior: PriorConfig = PriorConfig()
 
     @model_validator(mode="after")
-    def _online_labels_need_a_labeller(self) -> AgentConfig:
+    def _q_filter_needs_prior_rows(self) -> AgentConfig:
         prior = self.prior
-        if prior.q_filter and (prior.source == "none" or prior.bc_alpha == 0):
+        if not prior.q_filter:
+            return self
+        if prior.source == "none" or prior.bc_alpha == 0:
             raise ValueError(
                 "agent.prior.q_filter: filters the cloning term; needs a prior source "
                 "('heuristic' or 'policy:<path>') and agent.prior.bc_alpha > 0"
             )
-        if prior.q_filter and prior.label_online:
+        if prior.label_online:
             raise ValueError(
                 "agent.prior.q_filter: filters the prior rows' cloning; "
                 "agent.prior.label_online clones every row: choose one"
             )
+        return self
+
+    @model_validator(mode="after")
+    def _online_labels_need_a_labeller(self) -> AgentConfig:
+        prior = self.prior
         if not prior.label_online:
             return self
         if prior.source == "none" or prior.bc_alpha == 0:
