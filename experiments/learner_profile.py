@@ -2,15 +2,19 @@
 
 Question: of one `td3_prior` update (the main job's learner: twin LayerNorm critics,
 batch 256, TD3+BC on half prior rows), how much is matrix products, LayerNorm, Adam,
-replay sampling and TensorDict/TorchRL glue; and is `foreach` or `fused` Adam faster
-than the default on this CPU?
+replay sampling and TensorDict/TorchRL glue; is `foreach` or `fused` Adam faster
+than the default on this CPU; and how much cheaper is an update with narrower networks,
+how much more do larger batches push through per second?
 
     python experiments/learner_profile.py [--agent td3_prior] [--batches 4]
+        [--tables profile adam shapes]
 
 Writes `docs/results/learner/profile.csv` (self CPU time per category, share of the
-total, from `torch.profiler` over `--batches` update batches) and
+total, from `torch.profiler` over `--batches` update batches),
 `docs/results/learner/adam.csv` (updates/s per Adam implementation, interleaved
-repeats in one process). Run it with nothing else on the machine.
+repeats in one process) and `docs/results/learner/shapes.csv` (ms per update and
+samples/s per network width and batch size, interleaved repeats). Run it with nothing
+else on the machine.
 """
 
 from __future__ import annotations
@@ -50,8 +54,22 @@ def category(name: str) -> str:
     return "other"
 
 
-def build(agent: str, adam: dict[str, bool] | None = None) -> tuple[Learner, object]:
-    config = load_run_config(CURRICULUM, agent)
+SHAPES = {  # name -> overrides of the agent
+    "as configured": [],
+    "features 128, hidden [128, 64]": [
+        "agent.network.features=128",
+        "agent.network.hidden=[128,64]",
+    ],
+    "features 64, hidden [64, 64]": ["agent.network.features=64", "agent.network.hidden=[64,64]"],
+    "batch 512": ["agent.replay.batch_size=512"],
+    "batch 1024": ["agent.replay.batch_size=1024"],
+}
+
+
+def build(
+    agent: str, adam: dict[str, bool] | None = None, overrides: list[str] | None = None
+) -> tuple[Learner, object]:
+    config = load_run_config(CURRICULUM, agent, overrides or [])
     cfg = config.agent
     env = builders.make_env(config.curriculum.stages[0], cfg.collector.num_envs, seed=0)
     learner = Learner.build(config, env)
@@ -73,9 +91,74 @@ def main() -> None:
     parser.add_argument("--agent", default="td3_prior")
     parser.add_argument("--batches", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument(
+        "--tables", nargs="+", choices=("profile", "adam", "shapes"),
+        default=["profile", "adam", "shapes"],
+    )  # fmt: skip
     args = parser.parse_args()
-    stop = StopRequest()
+    if "profile" in args.tables:
+        write_results(default_results("learner", "profile"), profile_rows(args))
+    if "adam" in args.tables:
+        variants = {"default": {}, "foreach": {"foreach": True}, "fused": {"fused": True}}
+        learners = {name: build(args.agent, adam) for name, adam in variants.items()}
+        rates = interleaved_rates(learners, args.repeats)
+        base = statistics.median(rates["default"])
+        write_results(
+            default_results("learner", "adam"),
+            [
+                {
+                    "agent": args.agent,
+                    "adam": name,
+                    "updates_per_s_median": round(statistics.median(values), 2),
+                    "updates_per_s_min": round(min(values), 2),
+                    "updates_per_s_max": round(max(values), 2),
+                    "vs_default": round(statistics.median(values) / base, 3),
+                    "repeats": args.repeats,
+                }
+                for name, values in rates.items()
+            ],
+        )
+    if "shapes" in args.tables:
+        learners = {name: build(args.agent, None, over) for name, over in SHAPES.items()}
+        rates = interleaved_rates(learners, args.repeats)
+        base = statistics.median(rates["as configured"])
+        rows = []
+        for name, values in rates.items():
+            batch = learners[name][1].replay.batch_size
+            median = statistics.median(values)
+            rows.append(
+                {
+                    "agent": args.agent,
+                    "shape": name,
+                    "batch_size": batch,
+                    "ms_per_update": round(1e3 / median, 1),
+                    "updates_per_s_median": round(median, 2),
+                    "samples_per_s": round(median * batch),
+                    "updates_vs_configured": round(median / base, 2),
+                    "repeats": args.repeats,
+                }
+            )
+        write_results(default_results("learner", "shapes"), rows)
 
+
+def interleaved_rates(learners: dict, repeats: int) -> dict[str, list[float]]:
+    """Updates/s of each learner's update batches, `repeats` rounds interleaved (so
+    drifts of the machine hit every variant alike), after one warm-up batch each."""
+    stop = StopRequest()
+    rates: dict[str, list[float]] = {name: [] for name in learners}
+    for learner, cfg in learners.values():
+        learner.update(cfg, 0, stop)
+    for _ in range(repeats):
+        for name, (learner, cfg) in learners.items():
+            start = time.perf_counter()
+            _, steps = learner.update(cfg, 0, stop)
+            rates[name].append(steps / (time.perf_counter() - start))
+    return rates
+
+
+def profile_rows(args) -> list[dict]:
+    """Self CPU time per operator category of `--batches` update batches."""
+    stop = StopRequest()
     learner, cfg = build(args.agent)
     learner.update(cfg, 0, stop)  # warm-up
     with profile(activities=[ProfilerActivity.CPU]) as prof:
@@ -95,34 +178,7 @@ def main() -> None:
         }
         for name, value in sorted(totals.items(), key=lambda item: -item[1])
     ]
-    write_results(default_results("learner", "profile"), rows)
-
-    variants = {"default": {}, "foreach": {"foreach": True}, "fused": {"fused": True}}
-    learners = {name: build(args.agent, adam) for name, adam in variants.items()}
-    rates: dict[str, list[float]] = {name: [] for name in variants}
-    for learner, cfg in learners.values():
-        learner.update(cfg, 0, stop)
-    for _ in range(args.repeats):  # interleaved, so drifts of the machine hit every variant
-        for name, (learner, cfg) in learners.items():
-            start = time.perf_counter()
-            _, steps = learner.update(cfg, 0, stop)
-            rates[name].append(steps / (time.perf_counter() - start))
-    base = statistics.median(rates["default"])
-    write_results(
-        default_results("learner", "adam"),
-        [
-            {
-                "agent": args.agent,
-                "adam": name,
-                "updates_per_s_median": round(statistics.median(values), 2),
-                "updates_per_s_min": round(min(values), 2),
-                "updates_per_s_max": round(max(values), 2),
-                "vs_default": round(statistics.median(values) / base, 3),
-                "repeats": args.repeats,
-            }
-            for name, values in rates.items()
-        ],
-    )
+    return rows
 
 
 if __name__ == "__main__":

@@ -53,6 +53,10 @@ def _variant(updates: int, frames: int = 64_000, warm_start: int = 2_000, n_step
     ]
 
 
+def _widths(features: int, hidden: str) -> list[str]:
+    return [f"agent.network.features={features}", f"agent.network.hidden={hidden}"]
+
+
 Q_FILTER = "agent.prior.q_filter=true"
 S1_ONLY = ["curriculum.stages.0.promotion.frames=128000", "curriculum.eval_every_frames=8000"]
 VARIANTS = {  # name -> overrides of td3_prior
@@ -76,6 +80,10 @@ VARIANTS = {  # name -> overrides of td3_prior
     # actor's (the Q-filter), on quick and on S1 only
     "utd6_128k_pre500_n2_qf": [*_variant(6, 128_000, 500, 2), Q_FILTER],
     "s1only_utd6_128k_pre500_n2_qf": [*_variant(6, 128_000, 500, 2), *S1_ONLY, Q_FILTER],
+    # narrower networks, more updates in about the same time (learner/shapes.csv: 1.46x
+    # and 1.72x the updates/s of the configured widths)
+    "w128_utd9_128k_pre500_n2": [*_variant(9, 128_000, 500, 2), *_widths(128, "[128,64]")],
+    "w64_utd10_128k_pre500_n2": [*_variant(10, 128_000, 500, 2), *_widths(64, "[64,64]")],
 }
 CURRICULA = {name: "s1_only" for name in VARIANTS if name.startswith("s1only")}
 """The curriculum of each variant that does not train on `quick`."""

@@ -244,6 +244,13 @@ TABLES = {
         "weights compared with the first commit's: the largest absolute difference, "
         "whether every tensor is bit-identical, and the 16-episode evaluation returns.",
     ),
+    "learner/shapes.csv": Table(
+        "Network widths and batch sizes",
+        "Update batches of the same learner with narrower networks (the actor's and "
+        "critics' feature and hidden widths) or larger batches, interleaved repeats in one "
+        "process: ms per update, samples per second through the networks, and updates/s "
+        "against the configured shapes.",
+    ),
     "learner/adam.csv": Table(
         "Adam implementations",
         "Update batches of the same learner with torch's default (single-tensor), `foreach` "
