@@ -54,9 +54,9 @@ def _git(*arguments: str, cwd: Path = ROOT) -> str:
 def train_at(commit: str, frames: int, folder: Path) -> Path:
     """Train at `commit` (a full hash) in `folder`'s worktree, checked out at each commit
     in turn (numba's cache of unchanged kernels carries over); the run folder, kept
-    where it is already trained."""
+    where a finished training left it (`trained`; a stopped run trains again)."""
     tree, run = folder / "tree", folder / f"run-{commit[:12]}-{frames}"
-    if (run / "policy.pt").is_file():
+    if (run / "trained").is_file():
         return run
     if not tree.is_dir():
         _git("worktree", "add", "--detach", "--force", str(tree), commit)
@@ -71,6 +71,7 @@ def train_at(commit: str, frames: int, folder: Path) -> Path:
         check=True,
         stdout=subprocess.DEVNULL,
     )
+    (run / "trained").touch()
     return run
 
 
