@@ -132,8 +132,9 @@ EXPERIMENTS = {
         "The main job (`quick`, `td3_prior`) spends most of its wall time in gradient steps. "
         "With fewer steps per frame (48, 12, 6, 3 per 256-frame batch, the fewer the more "
         "frames), a shorter warm start (500 updates instead of 2,000), 2-step returns, "
-        "`paper_s1` from the first frame (no easy stage) or the cloning term only where the "
-        "critic prefers the heuristic's action (the Q-filter), how much training wall time "
+        "`paper_s1` from the first frame (no easy stage), the cloning term only where the "
+        "critic prefers the heuristic's action (the Q-filter) or narrower networks taking "
+        "more steps in about the same time, how much training wall time "
         "does it take, and how does its commander compare with the heuristic on "
         "`paper_s1`? Curves: [`curves.png`](learning_curves/curves.png).",
         "experiments/learning_curves.py",
