@@ -10,6 +10,7 @@ and 2-step returns the defaults.)
     python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
     python experiments/learning_curves.py collect
     python experiments/learning_curves.py time --variants utd12 utd6_128k_pre500_n2 [--seeds 1]
+        [--output quiet]
 
 `run` trains every variant with `swarm-marl train quick --agent td3_prior --seeds N`
 (the variants side by side, `--parallel` at a time, one torch and one numba thread
@@ -272,6 +273,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--parallel", type=int, default=2)
     parser.add_argument("--runs", type=Path, default=RUNS, help="the run folders' root")
+    parser.add_argument("--output", default="quiet", help="`time`: the result file's name")
     args = parser.parse_args()
     RUNS = args.runs
     if args.command == "run":
@@ -282,7 +284,7 @@ def main() -> None:
         return
     if args.command == "time":  # alone, torch's default threads: the hardware columns say so
         rows = [row for name in args.variants for row in time_variant(name, args.seeds)]
-        write_results(default_results("learning_curves", "quiet"), rows)
+        write_results(default_results("learning_curves", args.output), rows)
         return
     torch.set_num_threads(1)  # the hardware columns describe the runs (one thread each)
     curves = [row for name in VARIANTS if (RUNS / name).is_dir() for row in curve_rows(name)]

@@ -268,6 +268,11 @@ TABLES = {
         "other work (a Ray test, the test suite): the minutes compare runs only roughly; "
         "see `quiet.csv` for runs alone.",
     ),
+    "learning_curves/quiet_narrow.csv": Table(
+        "Training time alone: the narrowest network against the default",
+        "`learning_curves.py time`, as above, for the main job as configured and the "
+        "variant with features 64, hidden [64, 64] and 10 updates per batch.",
+    ),
     "learning_curves/quiet.csv": Table(
         "Training time alone",
         "`learning_curves.py time`: one run at a time with nothing else on the machine and "
