@@ -58,6 +58,10 @@ def _widths(features: int, hidden: str) -> list[str]:
     return [f"agent.network.features={features}", f"agent.network.hidden={hidden}"]
 
 
+def _decay(updates: int) -> str:
+    return f"agent.prior.bc_decay_updates={updates}"
+
+
 Q_FILTER = "agent.prior.q_filter=true"
 S1_ONLY = ["curriculum.stages.0.promotion.frames=128000", "curriculum.eval_every_frames=8000"]
 VARIANTS = {  # name -> overrides of td3_prior
@@ -85,6 +89,10 @@ VARIANTS = {  # name -> overrides of td3_prior
     # and 1.72x the updates/s of the configured widths)
     "w128_utd9_128k_pre500_n2": [*_variant(9, 128_000, 500, 2), *_widths(128, "[128,64]")],
     "w64_utd10_128k_pre500_n2": [*_variant(10, 128_000, 500, 2), *_widths(64, "[64,64]")],
+    # the cloning term's weight falling to 0 over the first half of the 3,000 online
+    # updates, or over all of them: the heuristic's pull early, the critic's alone later
+    "utd6_128k_pre500_n2_decay1500": [*_variant(6, 128_000, 500, 2), _decay(1500)],
+    "utd6_128k_pre500_n2_decay3000": [*_variant(6, 128_000, 500, 2), _decay(3000)],
 }
 CURRICULA = {name: "s1_only" for name in VARIANTS if name.startswith("s1only")}
 """The curriculum of each variant that does not train on `quick`."""

@@ -153,6 +153,10 @@ class PriorConfig(Section):
     bc_alpha: Annotated[float, Field(ge=0)] = 0.0
     """TD3+BC: the actor minimises alpha·(-Q)/mean|Q| + (pi(s) - a)^2 on the prior rows
     (Fujimoto & Gu: 2.5); 0 turns the term off."""
+    bc_decay_updates: Annotated[int, Field(ge=0)] = 0
+    """The cloning term's weight falls linearly from 1 to 0 over this many online updates
+    (counted over the whole run), after which the actor follows the critic alone; 0 keeps
+    the weight at 1 (needs `bc_alpha` > 0)."""
     pretrain_updates: Annotated[int, Field(ge=0)] = 0
     """Before the first online batch: this many steps of behaviour cloning for the actor and
     TD updates for the critics on prior data alone (a warm start)."""
@@ -193,6 +197,16 @@ class AgentConfig(Section):
     replay: ReplayConfig = ReplayConfig()
     collector: CollectorConfig = CollectorConfig()
     prior: PriorConfig = PriorConfig()
+
+    @model_validator(mode="after")
+    def _decay_needs_cloning(self) -> AgentConfig:
+        prior = self.prior
+        if prior.bc_decay_updates and (prior.source == "none" or prior.bc_alpha == 0):
+            raise ValueError(
+                "agent.prior.bc_decay_updates: decays the cloning term; needs a prior source "
+                "('heuristic' or 'policy:<path>') and agent.prior.bc_alpha > 0"
+            )
+        return self
 
     @model_validator(mode="after")
     def _q_filter_needs_prior_rows(self) -> AgentConfig:

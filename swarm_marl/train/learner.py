@@ -85,15 +85,24 @@ class Learner:
         self.prior = prior
         self._prior_keys = list(prior.keys(include_nested=True, leaves_only=True))
 
-    def actor_objective(self, agent, sample) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    def actor_objective(
+        self, agent, sample, updates_done: int = 0
+    ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
         """TD3's actor loss, or TD3+BC's (normalised Q term + cloning on the prior rows, or
         on every row when online states are labelled; with `q_filter` only on the prior rows
-        whose stored action the critic rates above the actor's), and its parts (detached)."""
+        whose stored action the critic rates above the actor's; weighted by
+        `cloning_weight`), and its parts (detached)."""
         actor_loss, metadata = self.loss.actor_loss(sample)
         alpha = agent.prior.bc_alpha
         if self.prior is None or alpha == 0:
             return actor_loss, {"loss/actor": actor_loss.detach()}
+        scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
+        weight = cloning_weight(agent.prior.bc_decay_updates, updates_done)
         parts = {"loss/actor": actor_loss.detach()}
+        if agent.prior.bc_decay_updates:
+            parts["loss/bc_weight"] = torch.tensor(weight)
+        if weight == 0:  # decayed: the critic alone
+            return scale * actor_loss, parts
         if agent.prior.label_online:  # every row carries the reference's action
             bc = behaviour_cloning_loss(self.actor, sample, self.side, teacher_key(self.side))
         else:
@@ -105,8 +114,7 @@ class Learner:
                 keep = stored_action_values(self.loss, rows) > actor_values
                 parts["loss/bc_kept"] = keep.float().mean()
             bc = behaviour_cloning_loss(self.actor, rows, self.side, keep=keep)
-        scale = alpha / actor_loss.detach().abs().clamp_min(1e-6)
-        return scale * actor_loss + bc, {**parts, "loss/bc": bc.detach()}
+        return scale * actor_loss + weight * bc, {**parts, "loss/bc": bc.detach()}
 
     def update(self, agent, updates_done: int, stop: StopRequest) -> tuple[dict[str, float], int]:
         """Up to `updates_per_batch` TD3 steps (critic every step; actor and targets every
@@ -127,7 +135,7 @@ class Learner:
             total_q = total_q + q_loss.detach()
             steps += 1
             if (updates_done + index) % agent.loss.policy_delay == 0:
-                objective, parts = self.actor_objective(agent, sample)
+                objective, parts = self.actor_objective(agent, sample, updates_done + index)
                 _step(self.optimizers["actor"], objective, clip)
                 self.target_updater.step()
                 for key, value in parts.items():
@@ -161,6 +169,14 @@ class Learner:
         return {"pretrain/bc": float(bc) / done, "pretrain/qvalue": float(q) / done}
 
 
+def cloning_weight(decay_updates: int, updates_done: int) -> float:
+    """The cloning term's weight after `updates_done` online updates: 1, falling linearly
+    to 0 over `decay_updates` (0: no decay)."""
+    if decay_updates == 0:
+        return 1.0
+    return max(0.0, 1.0 - updates_done / decay_updates)
+
+
 def _step(optimizer: torch.optim.Optimizer, objective: torch.Tensor, clip: float) -> None:
     optimizer.zero_grad(set_to_none=True)
     objective.backward()
@@ -169,4 +185,4 @@ def _step(optimizer: torch.optim.Optimizer, objective: torch.Tensor, clip: float
     optimizer.step()
 
 
-__all__ = ["Learner"]
+__all__ = ["Learner", "cloning_weight"]

@@ -9,6 +9,7 @@ from swarm_marl.config import ConfigError
 from swarm_marl.sides.baselines import HeuristicCommander
 from swarm_marl.sides.policy_files import save_policy
 from swarm_marl.train import builders, load_run_config
+from swarm_marl.train.learner import cloning_weight
 from swarm_marl.train.loop import Learner
 from swarm_marl.train.metrics import read_metrics
 from swarm_marl.train.prior import (
@@ -306,6 +307,36 @@ def test_a_q_filtered_update_logs_the_share_of_prior_rows_kept():
 def test_the_q_filter_needs_prior_rows_and_a_cloning_term(options, message):
     with pytest.raises(ConfigError, match=rf"agent\.prior\.q_filter.*{message}"):
         _config("agent.prior.q_filter=true", *options)
+
+
+def test_the_cloning_weight_falls_linearly_to_zero_and_stays_there():
+    assert [cloning_weight(4, n) for n in (0, 1, 2, 4, 9)] == [1.0, 0.75, 0.5, 0.0, 0.0]
+    assert cloning_weight(0, 10**6) == 1.0
+
+
+def test_a_decayed_cloning_term_leaves_the_normalised_critic_term_alone():
+    torch.manual_seed(0)
+    config = _config("agent.prior.bc_alpha=0.5", "agent.prior.bc_decay_updates=8")
+    env = _stage_env(config)
+    learner = Learner.build(config, env)
+    learner.replay.extend(collect_prior(_stage_env(config, seed=9), 64, 32, 0.1))
+    learner.set_prior(collect_prior(env, 64, 32, 0.1))
+    sample = learner.sample(config.agent)
+    full, full_parts = learner.actor_objective(config.agent, sample, updates_done=0)
+    half, parts = learner.actor_objective(config.agent, sample, updates_done=4)
+    gone, gone_parts = learner.actor_objective(config.agent, sample, updates_done=8)
+    bc = parts["loss/bc"]
+    assert bc > 0
+    torch.testing.assert_close(full_parts["loss/bc"], bc)
+    torch.testing.assert_close(half, full - 0.5 * bc)
+    torch.testing.assert_close(gone, full - bc)
+    weights = [p["loss/bc_weight"].item() for p in (full_parts, parts, gone_parts)]
+    assert weights == [1.0, 0.5, 0.0] and "loss/bc" not in gone_parts
+
+
+def test_the_cloning_decay_needs_a_cloning_term():
+    with pytest.raises(ConfigError, match=r"agent\.prior\.bc_decay_updates.*bc_alpha > 0"):
+        _config("agent.prior.bc_decay_updates=100", "agent.prior.bc_alpha=0")
 
 
 def test_a_run_with_online_labels_stores_the_heuristic_action_of_every_state(tmp_path):
