@@ -5,7 +5,8 @@ gradient steps. With fewer steps per collected frame (48, 12, 6 or 3 per 256-fra
 batch; the fewer, the more frames), a shorter warm start and 2-step returns, how much
 training wall time does it take, and how does its commander compare with the heuristic
 on `paper_s1`? (The answers made 12, then 6 with 128k frames, a 500-update warm start
-and 2-step returns the defaults.)
+and 2-step returns the defaults.) Later variants: no easy stage, the Q-filter, narrower
+networks, a cloning weight decaying to 0, a FastTD3-style schedule.
 
     python experiments/learning_curves.py run [--variants utd12 utd24] [--seeds 3]
     python experiments/learning_curves.py collect
@@ -63,6 +64,12 @@ def _decay(updates: int) -> str:
 
 
 Q_FILTER = "agent.prior.q_filter=true"
+FAST = [
+    "agent.collector.num_envs=256",
+    "agent.collector.frames_per_batch=2048",
+    "agent.replay.batch_size=1024",
+    "agent.replay.size=200000",
+]
 S1_ONLY = ["curriculum.stages.0.promotion.frames=128000", "curriculum.eval_every_frames=8000"]
 VARIANTS = {  # name -> overrides of td3_prior
     "utd48": _variant(48),  # the main job until 12 replaced it
@@ -93,7 +100,13 @@ VARIANTS = {  # name -> overrides of td3_prior
     # updates, or over all of them: the heuristic's pull early, the critic's alone later
     "utd6_128k_pre500_n2_decay1500": [*_variant(6, 128_000, 500, 2), _decay(1500)],
     "utd6_128k_pre500_n2_decay3000": [*_variant(6, 128_000, 500, 2), _decay(3000)],
+    # FastTD3-style (Seo et al. 2025): many environments, large batches, few updates per
+    # frame; with the cloning term, and without it (prior rows in replay only)
+    "fast_e256_b1024_utd8_384k": [*_variant(8, 384_000, 500, 2), *FAST],
+    "fast_e256_b1024_utd8_384k_a0": [*_variant(8, 384_000, 500, 2, 0.0), *FAST],
 }
+DEFAULT = "utd6_128k_pre500_n2"
+"""The variant with td3_prior's own settings."""
 CURRICULA = {name: "s1_only" for name in VARIANTS if name.startswith("s1only")}
 """The curriculum of each variant that does not train on `quick`."""
 RUNS = ROOT / "runs" / "learning_curves"
@@ -242,34 +255,50 @@ def final_row(name: str, curves: list[dict], parallel: int) -> dict | None:
     }
 
 
-def plot(curves: list[dict], path: Path) -> None:
+def plot(curves: list[dict], path: Path, heuristic: float | None = None) -> None:
+    """One panel per variant (its seeds in colour, the default in grey behind them, the
+    heuristic's return dashed): return on `paper_s1` against training minutes."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    figure, axis = plt.subplots(figsize=(7, 4))
-    for name in dict.fromkeys(row["variant"] for row in curves):
-        for index, seed in enumerate(
-            dict.fromkeys(r["seed"] for r in curves if r["variant"] == name)
-        ):
+    names = list(dict.fromkeys(row["variant"] for row in curves))
+    columns = min(6, len(names))
+    rows = -(-len(names) // columns)
+    figure, axes = plt.subplots(
+        rows, columns, figsize=(2.6 * columns, 2.2 * rows), sharex=True, squeeze=False
+    )
+
+    def seed_lines(name: str):
+        stage = 0 if name in CURRICULA else 1  # s1_only has paper_s1 as its only stage
+        for seed in dict.fromkeys(r["seed"] for r in curves if r["variant"] == name):
             points = [  # the paper_s1 stage only (the easy stage's returns are not comparable)
-                r for r in curves if (r["variant"], r["seed"], r["stage"]) == (name, seed, 1)
+                r for r in curves if (r["variant"], r["seed"], r["stage"]) == (name, seed, stage)
             ]
-            axis.plot(
-                [r["train_seconds"] / 60 for r in points],
-                [r["eval_return"] for r in points],
-                color=f"C{list(VARIANTS).index(name)}",
-                alpha=0.8,
-                marker=".",
-                label=name if index == 0 else None,
-            )
-    axis.set_xlabel("training wall time (minutes, 2 runs side by side, 1 thread each)")
-    axis.set_ylabel("paper_s1 evaluation return (16 episodes)")
-    axis.set_title("quick curriculum, td3_prior: updates per 256-frame batch")
-    axis.legend()
+            yield [r["train_seconds"] / 60 for r in points], [r["eval_return"] for r in points]
+
+    for axis, name in zip(axes.flat, names, strict=False):
+        if name != DEFAULT and DEFAULT in names:
+            for x, y in seed_lines(DEFAULT):
+                axis.plot(x, y, color="0.75", linewidth=1)
+        for index, (x, y) in enumerate(seed_lines(name)):
+            axis.plot(x, y, color=f"C{index}", marker=".", markersize=3, linewidth=1)
+        if heuristic is not None:
+            axis.axhline(heuristic, color="k", linestyle="--", linewidth=0.8)
+        axis.set_title(name, fontsize=7)
+        axis.tick_params(labelsize=7)
+    for axis in list(axes.flat)[len(names) :]:
+        axis.set_visible(False)
+    figure.supxlabel("training wall time (minutes, 2 runs side by side, 1 thread each)")
+    figure.supylabel("paper_s1 return (16 episodes)")
+    figure.suptitle(
+        f"quick curriculum, td3_prior variants: seeds in colour, {DEFAULT} in grey, "
+        "heuristic dashed",
+        fontsize=9,
+    )
     figure.tight_layout()
-    figure.savefig(path, dpi=120)
+    figure.savefig(path, dpi=110)
     print(f"figure: {path}")
 
 
@@ -299,7 +328,8 @@ def main() -> None:
     finals = [row for name in VARIANTS if (row := final_row(name, curves, args.parallel))]
     write_results(default_results("learning_curves", "curves"), curves)
     write_results(default_results("learning_curves", "final"), finals)
-    plot(curves, default_results("learning_curves", "curves").with_suffix(".png"))
+    heuristic = finals[0]["heuristic_return_iqm"] if finals else None
+    plot(curves, default_results("learning_curves", "curves").with_suffix(".png"), heuristic)
 
 
 if __name__ == "__main__":

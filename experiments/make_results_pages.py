@@ -133,8 +133,10 @@ EXPERIMENTS = {
         "With fewer steps per frame (48, 12, 6, 3 per 256-frame batch, the fewer the more "
         "frames), a shorter warm start (500 updates instead of 2,000), 2-step returns, "
         "`paper_s1` from the first frame (no easy stage), the cloning term only where the "
-        "critic prefers the heuristic's action (the Q-filter) or narrower networks taking "
-        "more steps in about the same time, how much training wall time "
+        "critic prefers the heuristic's action (the Q-filter), narrower networks taking "
+        "more steps in about the same time, a cloning weight falling to 0, or a "
+        "FastTD3-style schedule (256 environments, batches of 1,024, 8 steps per "
+        "2,048-frame batch), how much training wall time "
         "does it take, and how does its commander compare with the heuristic on "
         "`paper_s1`? Curves: [`curves.png`](learning_curves/curves.png).",
         "experiments/learning_curves.py",
@@ -266,7 +268,8 @@ TABLES = {
         "(collection, updates, prior data and warm start), in seed order. Two variants ran "
         "side by side (one torch thread each), their seeds one after another, often beside "
         "other work (a Ray test, the test suite): the minutes compare runs only roughly; "
-        "see `quiet.csv` for runs alone.",
+        "see `quiet.csv` for runs alone. The two decay variants' minutes include about 2.5 "
+        "minutes of numba compilation (they ran from a fresh checkout).",
     ),
     "learning_curves/quiet_narrow.csv": Table(
         "Training time alone: the narrowest network against the default",
