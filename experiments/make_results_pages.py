@@ -211,6 +211,14 @@ TABLES = {
         "Differences between commanders",
         "Later commander minus earlier one, with the bootstrap interval of the difference.",
     ),
+    "robustness/default_recipe.csv": Table(
+        "The default self-play recipe against the main job's commander",
+        "`curricula/selfplay.yaml` as shipped, seed 0 (`swarm-marl selfplay selfplay "
+        "--run-dir runs/sp/default_s0`, 49.4 min beside the first commander's check): its "
+        "final commander g006 and the main job's commander (`quick`, `td3_prior`, seed 0), "
+        "each against six fresh 24k-frame TD3 attackers and the six scripted attacks, 64 "
+        "episodes each; intervals as above (10,000 resamples).",
+    ),
     "robustness/robustness.csv": Table("Robustness check"),
     "heuristic_gaps/gaps.csv": Table(
         "Gaps to the heuristic per scripted attack",
@@ -224,6 +232,12 @@ TABLES = {
         "heuristic on the standard 3-component `paper_s1`, 64 episodes per attack, paired "
         "by episode: the attacks where the commander is below (interval below 0), and the "
         "mean gap over the six.",
+    ),
+    "heuristic_gaps/default_recipe.csv": Table(
+        "The default self-play recipe's final commander",
+        "g006 of `curricula/selfplay.yaml` as shipped (seed 0) minus the heuristic, 128 "
+        "paired episodes per attack (evaluation seeds 12345 and 777), paired bootstrap "
+        "intervals (10,000 resamples).",
     ),
     "heuristic_gaps/heuristic_gaps.csv": Table("Heuristic gaps"),
     "learner/bench_train.csv": Table(
