@@ -40,6 +40,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 from result_files import ROOT, default_results, write_results
 
 
@@ -255,9 +257,10 @@ def final_row(name: str, curves: list[dict], parallel: int) -> dict | None:
     }
 
 
-def plot(curves: list[dict], path: Path, heuristic: float | None = None) -> None:
+def plot(curves: list[dict], path: Path, heuristic: float | None = None):
     """One panel per variant (its seeds in colour, the default in grey behind them, the
-    heuristic's return dashed): return on `paper_s1` against training minutes."""
+    heuristic's return dashed): return on `paper_s1` against training minutes. Returns
+    the figure."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -299,6 +302,7 @@ def plot(curves: list[dict], path: Path, heuristic: float | None = None) -> None
     )
     figure.tight_layout()
     figure.savefig(path, dpi=110)
+    return figure
     print(f"figure: {path}")
 
 
