@@ -199,26 +199,20 @@ class AgentConfig(Section):
     prior: PriorConfig = PriorConfig()
 
     @model_validator(mode="after")
-    def _decay_needs_cloning(self) -> AgentConfig:
+    def _cloning_options_need_a_cloning_term(self) -> AgentConfig:
         prior = self.prior
-        if prior.bc_decay_updates and (prior.source == "none" or prior.bc_alpha == 0):
-            raise ValueError(
-                "agent.prior.bc_decay_updates: decays the cloning term; needs a prior source "
-                "('heuristic' or 'policy:<path>') and agent.prior.bc_alpha > 0"
-            )
-        return self
-
-    @model_validator(mode="after")
-    def _q_filter_needs_prior_rows(self) -> AgentConfig:
-        prior = self.prior
-        if not prior.q_filter:
-            return self
-        if prior.source == "none" or prior.bc_alpha == 0:
-            raise ValueError(
-                "agent.prior.q_filter: filters the cloning term; needs a prior source "
-                "('heuristic' or 'policy:<path>') and agent.prior.bc_alpha > 0"
-            )
-        if prior.label_online:
+        options = {  # field -> what it does to the cloning term
+            "bc_decay_updates": "decays the cloning term",
+            "q_filter": "filters the cloning term",
+            "label_online": "labels every collected state for the cloning term",
+        }
+        for field, what in options.items():
+            if getattr(prior, field) and (prior.source == "none" or prior.bc_alpha == 0):
+                raise ValueError(
+                    f"agent.prior.{field}: {what}; needs a prior source ('heuristic' or "
+                    "'policy:<path>') and agent.prior.bc_alpha > 0"
+                )
+        if prior.q_filter and prior.label_online:
             raise ValueError(
                 "agent.prior.q_filter: filters the prior rows' cloning; "
                 "agent.prior.label_online clones every row: choose one"
@@ -227,14 +221,8 @@ class AgentConfig(Section):
 
     @model_validator(mode="after")
     def _online_labels_need_a_labeller(self) -> AgentConfig:
-        prior = self.prior
-        if not prior.label_online:
+        if not self.prior.label_online:
             return self
-        if prior.source == "none" or prior.bc_alpha == 0:
-            raise ValueError(
-                "agent.prior.label_online: needs a prior source ('heuristic' or "
-                "'policy:<path>') and agent.prior.bc_alpha > 0"
-            )
         if self.collector.backend != "direct":
             raise ValueError(
                 "agent.prior.label_online: states are labelled where they are collected, in "

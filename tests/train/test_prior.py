@@ -255,8 +255,13 @@ def test_with_online_labels_the_cloning_term_covers_every_row_of_a_batch():
 
 
 def _q_filter_learner():
+    return _learner_with_prior("agent.prior.bc_alpha=0.5", "agent.prior.q_filter=true")
+
+
+def _learner_with_prior(*options: str):
+    """A learner with 64 online and 64 prior rows (other seeds), built from `options`."""
     torch.manual_seed(0)
-    config = _config("agent.prior.bc_alpha=0.5", "agent.prior.q_filter=true")
+    config = _config(*options)
     env = _stage_env(config)
     learner = Learner.build(config, env)
     learner.replay.extend(collect_prior(_stage_env(config, seed=9), 64, 32, 0.1))
@@ -315,12 +320,9 @@ def test_the_cloning_weight_falls_linearly_to_zero_and_stays_there():
 
 
 def test_a_decayed_cloning_term_leaves_the_normalised_critic_term_alone():
-    torch.manual_seed(0)
-    config = _config("agent.prior.bc_alpha=0.5", "agent.prior.bc_decay_updates=8")
-    env = _stage_env(config)
-    learner = Learner.build(config, env)
-    learner.replay.extend(collect_prior(_stage_env(config, seed=9), 64, 32, 0.1))
-    learner.set_prior(collect_prior(env, 64, 32, 0.1))
+    config, learner = _learner_with_prior(
+        "agent.prior.bc_alpha=0.5", "agent.prior.bc_decay_updates=8"
+    )
     sample = learner.sample(config.agent)
     full, full_parts = learner.actor_objective(config.agent, sample, updates_done=0)
     half, parts = learner.actor_objective(config.agent, sample, updates_done=4)
