@@ -8,7 +8,9 @@
 # behaviour-cloning warm start, prior data in replay, TD3+BC at alpha 0.5; layer-normalised
 # critics), and every best response continues its role's previous one (br_init: latest),
 # so the final commander g006 has trained 4 x 24,000 frames. These are the settings of the
-# run described in docs/selfplay.md (about 26 minutes on a 2-vCPU VM running other jobs).
+# runs described in docs/selfplay.md (26-50 minutes on a 2-vCPU VM running other jobs):
+# one of two gave a commander harder to exploit than the main job's; neither matched the
+# heuristic against every scripted attack.
 kind: selfplay
 description: PSRO on paper_s1 - Nash meta-solver, scripted anchors, alternating best responses.
 curriculum: s1_only
