@@ -124,7 +124,8 @@ class Learner:
         once per batch, not once per step (each read waits for a GPU to finish)."""
         total_q: torch.Tensor | float = 0.0
         actor_totals: dict[str, torch.Tensor] = {}
-        steps = actor_steps = 0
+        actor_counts: dict[str, int] = {}
+        steps = 0
         clip = agent.optim.grad_clip
         for index in range(agent.collector.updates_per_batch):
             if stop.requested:
@@ -140,9 +141,12 @@ class Learner:
                 self.target_updater.step()
                 for key, value in parts.items():
                     actor_totals[key] = actor_totals.get(key, 0.0) + value
-                actor_steps += 1
+                    actor_counts[key] = actor_counts.get(key, 0) + 1
         losses = {"loss/qvalue": float(total_q) / steps} if steps else {}
-        losses.update({key: float(total) / actor_steps for key, total in actor_totals.items()})
+        # each part over the steps that had it (a decayed cloning term drops out mid-batch)
+        losses.update(
+            {key: float(total) / actor_counts[key] for key, total in actor_totals.items()}
+        )
         return losses, steps
 
     def pretrain(self, agent, steps: int, stop: StopRequest) -> dict[str, float]:

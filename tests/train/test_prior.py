@@ -336,6 +336,31 @@ def test_a_decayed_cloning_term_leaves_the_normalised_critic_term_alone():
     assert weights == [1.0, 0.5, 0.0] and "loss/bc" not in gone_parts
 
 
+def test_an_update_batch_averages_the_cloning_loss_over_the_steps_that_had_it():
+    config, learner = _learner_with_prior(
+        "agent.prior.bc_alpha=0.5",
+        "agent.prior.bc_decay_updates=4",
+        "agent.collector.updates_per_batch=8",
+        "agent.loss.policy_delay=1",
+    )
+    with StopRequest() as stop:
+        losses, steps = learner.update(config.agent, 0, stop)
+        later, _ = learner.update(config.agent, 8, stop)
+    assert steps == 8
+    assert losses["loss/bc_weight"] == pytest.approx((1 + 0.75 + 0.5 + 0.25) / 8)
+    assert later["loss/bc_weight"] == 0 and "loss/bc" not in later
+    real = learner.actor_objective
+
+    def every_other_step(agent, sample, updates_done=0):
+        objective, _ = real(agent, sample, updates_done)
+        return objective, {"part": torch.tensor(3.0)} if updates_done % 2 else {}
+
+    learner.actor_objective = every_other_step
+    with StopRequest() as stop:
+        losses, _ = learner.update(config.agent, 0, stop)
+    assert losses["part"] == 3.0  # the mean over the four steps that logged it
+
+
 def test_the_cloning_decay_needs_a_cloning_term():
     with pytest.raises(ConfigError, match=r"agent\.prior\.bc_decay_updates.*bc_alpha > 0"):
         _config("agent.prior.bc_decay_updates=100", "agent.prior.bc_alpha=0")
