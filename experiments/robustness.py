@@ -7,11 +7,12 @@ Usage:
         --set reward.exited=1.0 --out runs/robustness \
         [--results docs/results/robustness/robustness.csv]
 
-For every commander (a policy file or run folder), trains one fresh TD3 attacker best
-response per seed for `--frames` frames against it (`s1_only`, `td3_small`, zero-sum;
-resumable: finished runs are kept), then plays 64 episodes (seed 12345, deterministic
-policies) of each commander against each of its best responses and against every
-scripted strategy, and the heuristic commander against every scripted strategy.
+For every commander (a policy file or run folder, or `scripted:heuristic`), trains one
+fresh TD3 attacker best response per seed for `--frames` frames against it (`s1_only`,
+`td3_small`, zero-sum; resumable: finished runs are kept), then plays 64 episodes
+(seed 12345, deterministic policies) of each commander against each of its best
+responses and against every scripted strategy, and the heuristic commander against
+every scripted strategy.
 
 In a zero-sum game a commander's exploitability is the game value minus its worst-case
 return, so the commander that the same attacker budget holds higher is the less
@@ -49,19 +50,30 @@ from swarm_marl.evaluation.intervals import (
     mean_ci,
     stratified_bootstrap_ci,
 )
-from swarm_marl.sides import HeuristicCommander
+from swarm_marl.sides import COMMANDERS, HeuristicCommander, parse_side_spec
 from swarm_marl.train import load_policy, load_run_config, train
 
 DRAWS = 10_000  # bootstrap resamples of every interval
 
 
+def commander_of(text: str):
+    """`(agent, driver spec)` of a `--commander` value: a policy file or run folder, or
+    a reference commander `scripted:heuristic` / `scripted:random`."""
+    kind, _, name = text.partition(":")
+    if kind == "scripted":
+        parse_side_spec(text, "commander")  # one line naming the allowed values
+        return COMMANDERS[name](seed=0), text
+    return load_policy(text)[0], f"policy:{text}"
+
+
 def train_best_response(commander: str, seed: int, frames: int, sets: list[str], out: Path):
-    """A fresh attacker against `commander` (kept if already trained); its folder."""
+    """A fresh attacker against the driver spec `commander` (kept if already trained);
+    its folder."""
     if (out / "policy.pt").is_file() and not (out / "checkpoint.pt").is_file():
         return out
     overrides = [
         "side=adversary",
-        f"opponent=policy:{commander}",
+        f"opponent={commander}",
         f"total_frames={frames}",
         f"eval_every_frames={max(frames // 3, 1)}",
         "eval_episodes=16",
@@ -239,7 +251,7 @@ def main() -> None:
     held: dict[str, list[np.ndarray]] = {}
     scripted: dict[tuple[str, str], np.ndarray] = {}  # per-episode returns
     for label, path in commanders.items():
-        agent, _ = load_policy(path)
+        agent, opponent = commander_of(path)
         rows = {}
         for name in available_strategies():
             scripted[label, name], rows[f"scripted:{name}"] = returns(
@@ -248,7 +260,7 @@ def main() -> None:
         held[label] = []
         for seed in args.seeds:
             folder = train_best_response(
-                path, seed, args.frames, args.sets, args.out / label / f"br{seed}"
+                opponent, seed, args.frames, args.sets, args.out / label / f"br{seed}"
             )
             scores, summary = returns(agent, f"policy:{folder}", **play)
             held[label].append(scores)

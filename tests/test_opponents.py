@@ -52,8 +52,58 @@ def test_specs_are_parsed_with_clear_errors():
     assert parse_side_spec("external", "commander").kind == "external"
     with pytest.raises(ConfigError, match="is not a driver spec"):
         parse_side_spec("learned", "adversary")
-    with pytest.raises(ConfigError, match="scripted strategies drive the adversary side only"):
+    assert str(parse_side_spec("scripted:heuristic", "commander")) == "scripted:heuristic"
+    with pytest.raises(ConfigError, match="expected one of scripted:heuristic, scripted:random"):
         parse_side_spec("scripted:direct", "commander")
+
+
+@pytest.mark.parametrize("backend", ["numba", "torch"])
+def test_the_heuristic_driver_plays_as_the_heuristic_commander_does(backend):
+    """`commander="scripted:heuristic"` gives the trajectory of `HeuristicCommander`
+    passed as the external commander's action, bit for bit."""
+    kwargs = {"num_envs": 3, "seed": 7, "backend": backend, "adversary": "scripted:zigzag"}
+    external = swarm_marl.SwarmEngagement("paper_s1", **kwargs)
+    driven = swarm_marl.SwarmEngagement("paper_s1", commander="scripted:heuristic", **kwargs)
+    assert driven.external_sides == ()
+    heuristic = COMMANDERS["heuristic"]()
+    for _ in range(30):
+        expected = external.step(heuristic(external))
+        out = driven.step()
+        assert torch.equal(out.reward, expected.reward)
+    for side in ("commander", "adversary"):
+        assert torch.equal(driven.sides[side].state, external.sides[side].state)
+
+
+def test_the_random_commander_driver_is_per_environment_and_resumes_exactly():
+    def engine(num_envs: int, seed: int = 4) -> swarm_marl.SwarmEngagement:
+        return swarm_marl.SwarmEngagement(
+            SCENARIO, num_envs=num_envs, seed=seed, commander="scripted:random"
+        )
+
+    first, reseeded = engine(2), engine(2, seed=5)
+    first.step(), reseeded.step()
+    assert not torch.equal(
+        first.last_decoded["commander"].controls, reseeded.last_decoded["commander"].controls
+    )
+
+    wide, narrow = engine(5), engine(2)
+    for _ in range(3):
+        wide.step(), narrow.step()
+    assert torch.equal(wide.sides["commander"].state[:2], narrow.sides["commander"].state)
+    saved = wide.state_dict()
+    after = [wide.step().reward for _ in range(4)]
+    restored = engine(5)
+    restored.load_state_dict(saved)
+    assert all(torch.equal(restored.step().reward, reward) for reward in after)
+    assert torch.equal(restored.sides["commander"].state, wide.sides["commander"].state)
+
+
+def test_a_scripted_commander_leaves_the_adversary_as_the_only_agent():
+    env = swarm_marl.parallel_env(
+        scenario=SCENARIO, commander="scripted:heuristic", adversary="external"
+    )
+    assert env.possible_agents == ["adversary_0"]
+    parallel_api_test(env, num_cycles=20)
 
 
 def test_policy_adversary_passes_the_pettingzoo_checkers(policies):

@@ -45,6 +45,7 @@ from swarm_marl.selfplay.tournament import (
     run_tournament,
 )
 from swarm_marl.sides.baselines import COMMANDERS, PER_UNIT_CONTROLLERS
+from swarm_marl.sides.specs import SCRIPTED_COMMANDERS
 from swarm_marl.train import load_run_config, train
 from swarm_marl.train.config import (
     free_exit_warning,
@@ -83,7 +84,9 @@ def adversary_spec(text: str | None) -> str | None:
 def _learning_overrides(args: argparse.Namespace) -> list[str]:
     """`--side` / `--opponent` as run config overrides."""
     learning = [f"side={args.side}"] if args.side else []
-    if args.opponent:
+    if args.opponent and args.side == "adversary" and args.opponent in SCRIPTED_COMMANDERS:
+        learning.append(f"opponent=scripted:{args.opponent}")
+    elif args.opponent:
         learning.append(f"opponent={adversary_spec(args.opponent) or args.opponent}")
     return learning
 

@@ -204,7 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--opponent",
         default=None,
         metavar="SPEC",
-        help="the other side: scripted:<name> (or a bare strategy name), policy:<file or run "
+        help="the other side: scripted:<name> (or a bare strategy name; with --side "
+        "adversary the reference commanders heuristic and random), policy:<file or run "
         "folder> (or the path), pool:<folder>; default: the scenario's scripted attackers",
     )
     train.add_argument(

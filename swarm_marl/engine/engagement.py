@@ -178,14 +178,14 @@ class SwarmEngagement:
 
     @property
     def random_streams(self) -> tuple[BatchRandom, ...]:
-        pools = tuple(d.rng for d in self.drivers.values() if isinstance(d, PoolDriver))
+        own = tuple(s for d in self.drivers.values() if d is not None for s in d.streams())
         return (
             self.spawn_rng,
             self.engagement_rng,
             self.sides["adversary"].rng,
             self.sides["commander"].rng,
             self.stats_rng,
-            *pools,
+            *own,
         )
 
     @property

@@ -23,6 +23,7 @@ import torch
 
 from swarm_marl.adversaries import AttackStrategy, make_strategy
 from swarm_marl.core.rng import BatchRandom
+from swarm_marl.sides.baselines import HeuristicCommander
 from swarm_marl.sides.policies import FrozenPolicy, PolicyCache, read_pool, sampling_probabilities
 from swarm_marl.sides.specs import SideSpec
 from swarm_marl.sides.view import DriverView
@@ -44,6 +45,10 @@ class Driver:
 
     def step(self, engine: DriverView) -> Step:
         raise NotImplementedError
+
+    def streams(self) -> tuple[BatchRandom, ...]:
+        """The driver's own random streams, seeded with the engine's at reset."""
+        return ()
 
     def identity(self) -> str:
         """What the driver plays, independent of where its files lie (a state saved
@@ -132,6 +137,52 @@ class PolicyDriver(Driver):
         return decoded.controls, decoded
 
 
+class HeuristicDriver(Driver):
+    """The heuristic commander (`scripted:heuristic`) through the group decoding.
+
+    It reads the engine's state like `HeuristicCommander` does in an evaluation, and
+    keeps nothing between decision steps (its k-means draws are seeded per step).
+    """
+
+    def __init__(self, spec: SideSpec) -> None:
+        super().__init__("commander", spec)
+        self.commander = HeuristicCommander()
+
+    def identity(self) -> str:
+        return "scripted:heuristic"
+
+    def step(self, engine: DriverView) -> Step:
+        decoded = engine.decode("commander", self.commander(engine))  # type: ignore[arg-type]
+        return decoded.controls, decoded
+
+
+class RandomDriver(Driver):
+    """Uniform random commander actions in [-1, 1] (`scripted:random`), drawn from a
+    stream of its own per environment, through the group decoding."""
+
+    def __init__(self, spec: SideSpec, engine: DriverView, salt: int) -> None:
+        super().__init__("commander", spec)
+        self.rng = BatchRandom(engine.num_envs, engine.device, salt=salt)
+
+    def identity(self) -> str:
+        return "scripted:random"
+
+    def streams(self) -> tuple[BatchRandom, ...]:
+        return (self.rng,)
+
+    def step(self, engine: DriverView) -> Step:
+        action = self.rng.uniform((engine.action_size,)).mul_(2).sub_(1)
+        decoded = engine.decode("commander", action)
+        return decoded.controls, decoded
+
+    def state_dict(self) -> dict[str, Any]:
+        return {**super().state_dict(), "rng": self.rng.get_state()}
+
+    def load_state_dict(self, state: Mapping[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.rng.set_state({key: value.to(self.rng.device) for key, value in state["rng"].items()})
+
+
 class PoolDriver(Driver):
     """One pool member per environment, drawn at reset from the environment's own stream."""
 
@@ -161,6 +212,9 @@ class PoolDriver(Driver):
 
     def seed(self, seed, env_ids: torch.Tensor) -> None:
         self.rng.seed(seed, env_ids)
+
+    def streams(self) -> tuple[BatchRandom, ...]:
+        return (self.rng,)
 
     def reset(self, engine: DriverView, env_ids: torch.Tensor) -> None:
         draw = self.rng.uniform((1,), env_ids)[:, 0]
@@ -219,6 +273,10 @@ def make_driver(
     """The driver of `spec` for `side`, or None for `external`."""
     if spec.kind == "external":
         return None
+    if spec.kind == "scripted" and side == "commander":
+        if spec.target == "heuristic":
+            return HeuristicDriver(spec)
+        return RandomDriver(spec, engine, salt)
     if spec.kind == "scripted":
         strategy = make_strategy(spec.target, strategy_params or {}, engine.config, engine.num_envs)
         return ScriptedDriver(spec, strategy)
@@ -232,8 +290,10 @@ def make_driver(
 __all__ = [
     "Driver",
     "DriverView",
+    "HeuristicDriver",
     "PolicyDriver",
     "PoolDriver",
+    "RandomDriver",
     "ScriptedDriver",
     "load_strategy_state",
     "make_driver",

@@ -1,7 +1,8 @@
 """Who drives a side: one spec syntax for the engine, every view and the CLI.
 
 * `external`: the caller passes that side's high-level action every step;
-* `scripted:<name>`: a registered attack strategy (adversary side only);
+* `scripted:<name>`: a registered attack strategy on the adversary side; on the
+  commander side, a reference commander (`scripted:heuristic`, `scripted:random`);
 * `policy:<path>`: a frozen policy (a `policy.pt`, a run folder, or a training
   checkpoint; always loaded weights-only);
 * `pool:<folder>`: a pool of frozen policies (and scripted anchors), one member drawn
@@ -23,6 +24,8 @@ from swarm_marl.config import ConfigError
 
 Kind = Literal["external", "scripted", "policy", "pool"]
 KINDS: tuple[str, ...] = ("external", "scripted", "policy", "pool")
+SCRIPTED_COMMANDERS: tuple[str, ...] = ("heuristic", "random")
+"""The reference commanders `scripted:<name>` drives the commander side with."""
 
 
 @dataclass(frozen=True)
@@ -52,9 +55,15 @@ def parse_side_spec(spec: str | SideSpec, side: str) -> SideSpec:
                 "'scripted:<strategy>', 'policy:<file or run folder>' or 'pool:<folder>'"
             )
         parsed = SideSpec(kind, target)  # type: ignore[arg-type]
-    if parsed.kind == "scripted" and side != "adversary":
+    if parsed.kind == "scripted" and side == "commander":
+        if parsed.target not in SCRIPTED_COMMANDERS:
+            names = ", ".join(f"scripted:{name}" for name in SCRIPTED_COMMANDERS)
+            raise ConfigError(
+                f"commander: {spec!s} is not a scripted commander; expected one of {names}"
+            )
+    elif parsed.kind == "scripted" and side != "adversary":
         raise ConfigError(f"{side}: scripted strategies drive the adversary side only")
     return parsed
 
 
-__all__ = ["KINDS", "SideSpec", "parse_side_spec"]
+__all__ = ["KINDS", "SCRIPTED_COMMANDERS", "SideSpec", "parse_side_spec"]

@@ -402,7 +402,8 @@ class RunConfig(Section):
             if self.side == "adversary":
                 raise ValueError(
                     "training the adversary needs an opponent commander: "
-                    "opponent=policy:<file or run folder> or pool:<folder>"
+                    "opponent=policy:<file or run folder>, pool:<folder>, "
+                    "scripted:heuristic or scripted:random"
                 )
             return self
         try:

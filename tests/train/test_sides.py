@@ -54,6 +54,17 @@ def test_an_attacker_trains_against_a_frozen_commander(commander_run: Path, tmp_
         train(config, run, resume=True)
 
 
+def test_an_attacker_trains_against_the_heuristic_commander(tmp_path):
+    run = tmp_path / "attacker"
+    argv = ["train", "quick", "--agent", "td3_small", *TINY, "--set", "total_frames=256"]
+    argv += ["--side", "adversary", "--opponent", "heuristic", "--run-dir", str(run)]
+    assert main(argv) == 0
+    assert load_checkpoint(run)["config"]["opponent"] == "scripted:heuristic"
+    series = read_metrics(run / "metrics.csv")
+    (_, attacker), (_, commander) = series["eval/return"][-1], series["eval/commander_return"][-1]
+    assert attacker == pytest.approx(-commander, abs=1e-3)
+
+
 def test_training_the_adversary_needs_an_opponent_commander():
     with pytest.raises(ConfigError, match="training the adversary needs an opponent commander"):
         load_run_config("quick", "td3_small", ["side=adversary"])
