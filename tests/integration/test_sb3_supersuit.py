@@ -38,6 +38,13 @@ MAX_CYCLES = 5
 SMALL_NET = {"net_arch": [32, 32]}
 
 
+@pytest.fixture(autouse=True)
+def _sb3_logs_in_tmp_path(tmp_path, monkeypatch):
+    """SB3 writes each `learn()`'s logger folder to $SB3_LOGDIR, else a new
+    `SB3-<time>` folder in the system's temp dir that nothing removes."""
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))
+
+
 def small_ppo(env, **kwargs):
     """PPO whose first rollout is 64 transitions in all (n_steps x num_envs)."""
     n_steps = max(64 // env.num_envs, 2)
