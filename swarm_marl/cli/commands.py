@@ -23,6 +23,7 @@ from rich.table import Table
 
 from swarm_marl.adversaries import available_strategies
 from swarm_marl.bench import BenchOptions, bench_report
+from swarm_marl.bench.compile_kernels import compile_kernels
 from swarm_marl.bench.tables import Block
 from swarm_marl.bench.train import benchmark_train, train_summary
 from swarm_marl.config import ConfigError
@@ -380,6 +381,16 @@ def _tournament(args: argparse.Namespace) -> int:
     return 0
 
 
+def _compile(args: argparse.Namespace) -> int:
+    report = compile_kernels()
+    new = report.cached_after - report.cached_before
+    console.print(
+        f"numba kernels: {new} compiled, {report.cached_before} already cached, "
+        f"in {report.seconds:.1f} s"
+    )
+    return 0
+
+
 COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "play": _play,
     "bench": _bench,
@@ -389,5 +400,6 @@ COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "list": _list,
     "selfplay": _selfplay,
     "tournament": _tournament,
+    "compile": _compile,
 }
 """Command name (`args.command`) -> the function that runs it and returns the exit code."""

@@ -257,6 +257,11 @@ def build_parser() -> argparse.ArgumentParser:
     _overrides(render)
 
     sub.add_parser("list", help="list shipped scenarios, strategies, commanders")
+    sub.add_parser(
+        "compile",
+        help="compile the numba kernels into their on-disk cache (once after installing; "
+        "`make setup` does it)",
+    )
 
     selfplay = sub.add_parser("selfplay", help="PSRO self-play: commander and attacker pools")
     selfplay.add_argument(
