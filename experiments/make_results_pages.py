@@ -219,6 +219,13 @@ TABLES = {
         "each against six fresh 24k-frame TD3 attackers and the six scripted attacks, 64 "
         "episodes each; intervals as above (10,000 resamples).",
     ),
+    "robustness/heuristic.csv": Table(
+        "The heuristic commander against fresh attackers",
+        "Six fresh 24k-frame TD3 attackers trained against `scripted:heuristic` (two "
+        "processes of three seeds, one thread each), then read "
+        "and played by this command, 64 episodes each; the same attacker budget and "
+        "intervals as the tables above. Its rows minus the heuristic are 0 by construction.",
+    ),
     "robustness/robustness.csv": Table("Robustness check"),
     "heuristic_gaps/gaps.csv": Table(
         "Gaps to the heuristic per scripted attack",
