@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 DOCS_STAMP := $(VENV)/.docs-installed
 
-.PHONY: help setup compile train test test-fast lint bench docs docs-serve clean
+.PHONY: help setup train test test-fast lint bench docs docs-serve clean
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -16,28 +16,23 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP)
 
-# numba kernels compile once here, into their on-disk cache, rather than in every test
-# worker and subprocess that starts on an empty cache (a few seconds when cached).
-compile: setup
-	$(BIN)/swarm-marl compile
-
 # Main job: train the TD3 commander on the short `quick` curriculum (easy, then
 # paper_s1) with the small network started from the heuristic commander's data;
 # writes runs/quick-td3_prior-seed0-<time>/.
-train: compile
+train: setup
 	$(BIN)/swarm-marl train quick --agent td3_prior
 
 # The suite runs on TEST_WORKERS processes (pytest-xdist; the Ray tests share one).
 TEST_WORKERS ?= 2
 PYTEST_PARALLEL := -n $(TEST_WORKERS) --dist loadgroup
 
-test: compile
+test: setup
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL) --durations=15
 
 # The suite without the tests marked `slow` (training runs, self-play, Ray, third-party
 # trainers, the scenario-wide checkers): under 3 minutes on 2 cores once the kernels are
 # compiled. `make test` and CI run everything.
-test-fast: compile
+test-fast: setup
 	$(BIN)/python -m pytest $(PYTEST_PARALLEL) -m "not slow"
 
 lint: setup
@@ -65,7 +60,6 @@ help:
 	@echo "make train       set up .venv and train the TD3 commander (quick curriculum)"
 	@echo "make test        set up .venv and run the whole test suite (what CI runs)"
 	@echo "make test-fast   the test suite without the slow tests"
-	@echo "make compile     compile the numba kernels into their cache (train and test do)"
 	@echo "make lint        ruff check + ruff format --check"
 	@echo "make docs        build the documentation site into site/ (mkdocs --strict)"
 	@echo "make docs-serve  serve the documentation site with live reload"

@@ -1,9 +1,8 @@
 """Compile every numba kernel once, into the on-disk cache (`compile_kernels`).
 
-numba compiles a kernel on its first call in each process that finds no cached copy.
-Processes started together on an empty cache (test workers, collector workers, Ray
-actors) each compile the same kernels at once. Calling `compile_kernels` first (`make
-setup` does, through `swarm-marl compile`) leaves one cached copy for all of them.
+numba compiles a kernel on its first call in each process that finds no cached copy, so
+processes started together on an empty cache (collector workers, Ray actors) each compile
+the same kernels. `swarm-marl compile` fills the cache ahead, e.g. in an image build.
 
 It plays a few decision steps on the numba backend with every path the engine takes:
 serial and parallel batches, the fused step and the phases one by one, the attackers
