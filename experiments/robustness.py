@@ -12,7 +12,8 @@ fresh TD3 attacker best response per seed for `--frames` frames against it (`s1_
 `td3_small`, zero-sum; resumable: finished runs are kept), then plays 64 episodes
 (seed 12345, deterministic policies) of each commander against each of its best
 responses and against every scripted strategy, and the heuristic commander against
-every scripted strategy.
+every scripted strategy and against each commander's fresh attackers (cross-play: are
+the weaknesses they found the commander's own?).
 
 In a zero-sum game a commander's exploitability is the game value minus its worst-case
 return, so the commander that the same attacker budget holds higher is the less
@@ -192,8 +193,14 @@ def result_rows(report: dict) -> list[dict]:
                 strongest["ci95"],
             )
         )
+        cross = entry.get("heuristic_vs_best_responses")
+        if cross:
+            opponent = "fresh attackers, mean over seeds"
+            rows.append(row(label, opponent, "heuristic's return", cross["mean"], cross["ci95"]))
         for opponent, figures in entry["rows"].items():
             rows.append(row(label, opponent, "return", figures["return"]))
+            if "heuristic_return" in figures:
+                rows.append(row(label, opponent, "heuristic's return", figures["heuristic_return"]))
             if "minus_heuristic" in figures:
                 gap = figures["minus_heuristic"]
                 rows.append(
@@ -257,7 +264,7 @@ def main() -> None:
             scripted[label, name], rows[f"scripted:{name}"] = returns(
                 agent, f"scripted:{name}", **play
             )
-        held[label] = []
+        held[label], heuristic_held = [], []
         for seed in args.seeds:
             folder = train_best_response(
                 opponent, seed, args.frames, args.sets, args.out / label / f"br{seed}"
@@ -265,6 +272,10 @@ def main() -> None:
             scores, summary = returns(agent, f"policy:{folder}", **play)
             held[label].append(scores)
             rows[f"best_response:{seed}"] = summary
+            if opponent != "scripted:heuristic":  # cross-play: the heuristic meets them too
+                other, cross = returns(HeuristicCommander(seed=0), f"policy:{folder}", **play)
+                heuristic_held.append(other)
+                summary["heuristic_return"] = cross["return"]
         seed_means = [float(s.mean()) for s in held[label]]
         worst = int(np.argmin(seed_means))
         report["commanders"][label] = {
@@ -280,6 +291,13 @@ def main() -> None:
                 "return": seed_means[worst],
                 "ci95": strongest_ci(held[label]),
             },
+            # the same attackers against the heuristic: are the weaknesses the commander's?
+            "heuristic_vs_best_responses": {
+                "mean": float(np.mean([h.mean() for h in heuristic_held])),
+                "ci95": mean_over_seeds_ci(heuristic_held),
+            }
+            if heuristic_held
+            else None,
             "worst_scripted": min(
                 (v["return"], k) for k, v in rows.items() if k.startswith("scripted")
             ),

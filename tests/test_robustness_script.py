@@ -44,8 +44,9 @@ def test_report_rows_carry_every_figure():
         "vs_strongest_best_response": {"seed": 1, "return": 25.0, "ci95": [24.0, 26.0]},
         "rows": {
             "scripted:direct": {"return": 45.0, "minus_heuristic": {"mean": -1.0, "ci95": [-2, 0]}},
-            "best_response:1": {"return": 25.0},
+            "best_response:1": {"return": 25.0, "heuristic_return": 44.0},
         },
+        "heuristic_vs_best_responses": {"mean": 44.0, "ci95": [43.0, 45.0]},
     }
     report = {"scenario": "paper_s1", "episodes": 64, "eval_seed": 12345, "frames": 24000}
     report.update(overrides=["reward.exited=1.0"], commanders={"a": entry})
@@ -57,4 +58,7 @@ def test_report_rows_carry_every_figure():
     assert by_key["a", "strongest fresh attacker (seed 1)", "return"]["value"] == 25.0
     assert by_key["a", "scripted:direct", "return minus heuristic"]["value"] == -1.0
     assert by_key["heuristic", "scripted:direct", "return"]["value"] == 46.0
+    assert by_key["a", "best_response:1", "heuristic's return"]["value"] == 44.0
+    cross = by_key["a", "fresh attackers, mean over seeds", "heuristic's return"]
+    assert (cross["value"], cross["value_ci95_high"]) == (44.0, 45.0)
     assert {r["overrides"] for r in rows} == {"reward.exited=1.0"}
