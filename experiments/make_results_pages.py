@@ -226,6 +226,13 @@ TABLES = {
         "and played by this command, 64 episodes each; the same attacker budget and "
         "intervals as the tables above. Its rows minus the heuristic are 0 by construction.",
     ),
+    "robustness/cross_play.csv": Table(
+        "Cross-play: the heuristic against the learned commanders' fresh attackers",
+        "The attackers of the default-recipe table above (trained against the main job's "
+        "commander and against self-play g006), played again by their commander and by the "
+        "heuristic (`heuristic's return`), 64 episodes each, seed 12345; the mean over "
+        "the six attackers with its two-stage bootstrap interval (seeds, then episodes).",
+    ),
     "robustness/robustness.csv": Table("Robustness check"),
     "heuristic_gaps/gaps.csv": Table(
         "Gaps to the heuristic per scripted attack",
