@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from swarm_marl.config import ConfigError
+from swarm_marl.sides import HeuristicCommander
 from tests.conftest import experiment_script
 
 
@@ -62,3 +65,11 @@ def test_report_rows_carry_every_figure():
     cross = by_key["a", "fresh attackers, mean over seeds", "heuristic's return"]
     assert (cross["value"], cross["value_ci95_high"]) == (44.0, 45.0)
     assert {r["overrides"] for r in rows} == {"reward.exited=1.0"}
+
+
+def test_a_reference_commander_is_taken_by_its_driver_spec():
+    robustness = _script()
+    agent, spec = robustness.commander_of("scripted:heuristic")
+    assert isinstance(agent, HeuristicCommander) and spec == "scripted:heuristic"
+    with pytest.raises(ConfigError, match="expected one of scripted:heuristic, scripted:random"):
+        robustness.commander_of("scripted:direct")
