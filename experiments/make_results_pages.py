@@ -233,6 +233,13 @@ TABLES = {
         "heuristic (`heuristic's return`), 64 episodes each, seed 12345; the mean over "
         "the six attackers with its two-stage bootstrap interval (seeds, then episodes).",
     ),
+    "robustness/dagger.csv": Table(
+        "The main job with DAgger-style labels",
+        "`swarm-marl train quick --agent td3_prior --set agent.prior.label_online=true --set "
+        "seed=0` (the heuristic labels every state the collector visits; 15.9 min of "
+        "training on one thread), then six fresh 24k-frame attackers as above (two "
+        "processes of three seeds, one thread each), 64 episodes each.",
+    ),
     "robustness/robustness.csv": Table("Robustness check"),
     "heuristic_gaps/gaps.csv": Table(
         "Gaps to the heuristic per scripted attack",
@@ -250,6 +257,12 @@ TABLES = {
     "heuristic_gaps/default_recipe.csv": Table(
         "The default self-play recipe's final commander",
         "g006 of `curricula/selfplay.yaml` as shipped (seed 0) minus the heuristic, 128 "
+        "paired episodes per attack (evaluation seeds 12345 and 777), paired bootstrap "
+        "intervals (10,000 resamples).",
+    ),
+    "heuristic_gaps/dagger.csv": Table(
+        "The main job with DAgger-style labels",
+        "The commander of the DAgger table on the robustness page minus the heuristic, 128 "
         "paired episodes per attack (evaluation seeds 12345 and 777), paired bootstrap "
         "intervals (10,000 resamples).",
     ),
