@@ -14,20 +14,16 @@ A commander is called with the engine: `action = commander(env.engine)`.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import torch
 
 from swarm_marl.adversaries import heading_of, heading_towards, steer
 from swarm_marl.core.dynamics import OMEGA, THETA, V, wrap_angle
 from swarm_marl.core.geometry import POSITION, heading_vectors
+from swarm_marl.sides.view import CommanderView
 from swarm_marl.stats import kmeans
 
-if TYPE_CHECKING:  # commanders read the engine they are called with; no runtime import
-    from swarm_marl.engine import SwarmEngagement
 
-
-def pursuit_controls(engine: SwarmEngagement, speed: float | None = None) -> torch.Tensor:
+def pursuit_controls(engine: CommanderView, speed: float | None = None) -> torch.Tensor:
     """(B, Nc, 2) controls steering each controlled unit at its nearest alive adversary.
 
     Units with no adversary left hold their heading. `speed` defaults to v_max.
@@ -44,7 +40,7 @@ def pursuit_controls(engine: SwarmEngagement, speed: float | None = None) -> tor
     return steer(commander.state, heading, limits.v_max if speed is None else speed, limits)
 
 
-def idle_controls(engine: SwarmEngagement) -> torch.Tensor:
+def idle_controls(engine: CommanderView) -> torch.Tensor:
     """(B, Nc, 2) zero controls: units keep their speed and turn rate."""
     return engine.zero_controls("commander")
 
@@ -58,7 +54,7 @@ class RandomCommander:
     def __init__(self, seed: int = 0) -> None:
         self.generator = torch.Generator().manual_seed(seed)
 
-    def __call__(self, engine: SwarmEngagement) -> torch.Tensor:
+    def __call__(self, engine: CommanderView) -> torch.Tensor:
         shape = (engine.num_envs, engine.action_size)
         return torch.rand(shape, generator=self.generator).mul_(2).sub_(1).to(engine.device)
 
@@ -87,7 +83,7 @@ class HeuristicCommander:
         self.seed = seed
         self.chase_stragglers = chase_stragglers
 
-    def __call__(self, engine: SwarmEngagement) -> torch.Tensor:
+    def __call__(self, engine: CommanderView) -> torch.Tensor:
         cfg = engine.config
         limits, groups_max = cfg.dynamics, cfg.action.max_groups
         commander, adversary = engine.sides["commander"], engine.sides["adversary"]
