@@ -259,8 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list shipped scenarios, strategies, commanders")
     sub.add_parser(
         "compile",
-        help="compile the numba kernels into their on-disk cache (once after installing; "
-        "`make setup` does it)",
+        help="compile the numba kernels into their on-disk cache ahead of use (e.g. in an "
+        "image build; any process compiles what it finds uncached)",
     )
 
     selfplay = sub.add_parser("selfplay", help="PSRO self-play: commander and attacker pools")
