@@ -32,26 +32,51 @@ GROUP_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b",
 
 
 class FrameRenderer:
-    """Keeps one matplotlib figure and redraws it for each frame."""
+    """Keeps one matplotlib figure and redraws only what changes between frames.
+
+    The map, the asset, the axes and the legend are drawn once per scenario and kept as
+    a background; each frame restores it and draws the units, the ellipses and the
+    title on top (blitting), which is several times faster than a full redraw.
+    """
 
     def __init__(self, size_px: int = 560, dpi: int = 80) -> None:
         inches = size_px / dpi
         self.figure = Figure(figsize=(inches, inches), dpi=dpi)
-        FigureCanvasAgg(self.figure)
+        self.canvas = FigureCanvasAgg(self.figure)
         self.axes = self.figure.add_axes((0.08, 0.06, 0.9, 0.86))
         self._window = None
+        self._layout: tuple | None = None  # the scenario the background was drawn for
+        self._background = None
+        self._ellipses: list[Ellipse] = []
 
-    def draw(self, engine, env: int = 0) -> None:
-        cfg = engine.config
+    def _draw_background(self, cfg) -> None:
+        layout = (cfg.map.half_extent, tuple(cfg.asset.position), cfg.asset.radius)
+        if layout == self._layout:
+            return
         ax = self.axes
         ax.clear()
+        self._ellipses = []
         half_w, half_h = cfg.map.half_extent
         ax.set_xlim(-half_w, half_w)
         ax.set_ylim(-half_h, half_h)
         ax.set_aspect("equal")
         ax.tick_params(labelsize=7)
         ax.add_patch(Circle(cfg.asset.position, cfg.asset.radius, color="#2ca02c", alpha=0.35))
+        empty = np.empty((0, 2))
+        self._ours = ax.scatter(*empty.T, s=9, c=GROUP_COLOURS[0], label="controlled")
+        self._theirs = ax.scatter(*empty.T, s=9, c="black", marker="x", label="attackers")
+        self._legend = ax.legend(loc="upper right", fontsize=7)
+        self._title = ax.set_title(" \n ", fontsize=9)
+        for artist in (self._ours, self._theirs, self._legend, self._title):
+            artist.set_animated(True)  # drawn per frame, not into the background
+        self.canvas.draw()
+        self._background = self.canvas.copy_from_bbox(self.figure.bbox)
+        self._layout = layout
 
+    def draw(self, engine, env: int = 0) -> None:
+        """Draw environment `env` of `engine` onto the figure's canvas."""
+        cfg = engine.config
+        self._draw_background(cfg)
         commander = engine.sides["commander"].state[env].cpu().numpy()
         commander_alive = engine.sides["commander"].alive[env].cpu().numpy()
         adversary = engine.sides["adversary"].state[env].cpu().numpy()
@@ -63,31 +88,36 @@ class FrameRenderer:
             else np.zeros(len(commander), dtype=int)
         )
         colours = [GROUP_COLOURS[max(s, 0) % len(GROUP_COLOURS)] for s in slots[commander_alive]]
-        ax.scatter(*commander[commander_alive, POSITION].T, s=9, c=colours, label="controlled")
-        ax.scatter(
-            *adversary[adversary_alive, POSITION].T, s=9, c="black", marker="x", label="attackers"
-        )
+        self._ours.set_offsets(commander[commander_alive][:, POSITION])
+        self._ours.set_color(colours)
+        self._theirs.set_offsets(adversary[adversary_alive][:, POSITION])
+        for ellipse in self._ellipses:
+            ellipse.remove()
         scale = np.array([cfg.map.width, cfg.map.height])
-        for side, colour in (("commander", "#1f3fbf"), ("adversary", "#d62728")):
-            fit = engine.latest_fit(side)
-            if fit is not None:
-                _draw_mixture(ax, fit, env, scale, colour)
+        self._ellipses = [
+            ellipse
+            for side, colour in (("commander", "#1f3fbf"), ("adversary", "#d62728"))
+            if (fit := engine.latest_fit(side)) is not None
+            for ellipse in _mixture_ellipses(fit, env, scale, colour)
+        ]
+        for ellipse in self._ellipses:
+            self.axes.add_patch(ellipse).set_animated(True)
 
         totals = {key: int(value[env]) for key, value in engine.episode_totals.items()}
         groups = int(decoded.group_count[env]) if decoded is not None else 0
-        ax.set_title(
+        self._title.set_text(
             f"{cfg.name}  step {int(engine.step_count[env])}/{cfg.max_cycles}  groups {groups}\n"
             f"eliminated {totals['eliminated']}  leaked {totals['leaked']}  lost {totals['lost']}"
-            f"  |  alive {int(commander_alive.sum())} vs {int(adversary_alive.sum())}",
-            fontsize=9,
+            f"  |  alive {int(commander_alive.sum())} vs {int(adversary_alive.sum())}"
         )
-        ax.legend(loc="upper right", fontsize=7)
+        self.canvas.restore_region(self._background)
+        for artist in (*self._ellipses, self._ours, self._theirs, self._legend, self._title):
+            self.axes.draw_artist(artist)
 
     def rgb_array(self, engine, env: int = 0) -> np.ndarray:
         """(H, W, 3) uint8 picture of environment `env`."""
         self.draw(engine, env)
-        self.figure.canvas.draw()
-        return np.asarray(self.figure.canvas.buffer_rgba())[..., :3].copy()
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 
     def show(self, engine, env: int = 0, fps: float = 4.0) -> None:
         """Draw into a pyplot window when an interactive backend is available."""
@@ -106,10 +136,12 @@ class FrameRenderer:
             self._window = None
 
 
-def _draw_mixture(ax, fit, env: int, scale: np.ndarray, colour: str) -> None:
+def _mixture_ellipses(fit, env: int, scale: np.ndarray, colour: str) -> list[Ellipse]:
+    """The 2σ ellipse of every component of environment `env`'s mixture with weight."""
     weights = fit.weights[env].cpu().numpy()
     means = fit.means[env].cpu().numpy() * scale
     covariances = fit.covariances[env].cpu().numpy() * np.outer(scale, scale)
+    ellipses = []
     for weight, mean, cov in zip(weights, means, covariances, strict=True):
         if weight <= 0:
             continue
@@ -117,7 +149,7 @@ def _draw_mixture(ax, fit, env: int, scale: np.ndarray, colour: str) -> None:
         eigenvalues = np.clip(eigenvalues, 0.0, None)
         angle = np.degrees(np.arctan2(eigenvectors[1, 1], eigenvectors[0, 1]))
         width, height = 2 * 2 * np.sqrt(eigenvalues[::-1])  # 2σ each side
-        ax.add_patch(
+        ellipses.append(
             Ellipse(
                 mean,
                 width,
@@ -129,6 +161,7 @@ def _draw_mixture(ax, fit, env: int, scale: np.ndarray, colour: str) -> None:
                 alpha=0.4 + 0.6 * float(weight),
             )
         )
+    return ellipses
 
 
 def write_video(frames: Sequence[np.ndarray], path: str | Path, fps: float = 4.0) -> Path:

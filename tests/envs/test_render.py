@@ -45,3 +45,20 @@ def test_render_without_mode_warns_and_returns_none():
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
+
+
+def test_a_reused_renderer_draws_what_a_fresh_one_draws():
+    """Frames are blitted over a kept background: nothing of an earlier frame (units,
+    ellipses, title) may stay, and a new scenario layout gets a new background."""
+    from swarm_marl.engine import SwarmEngagement
+    from swarm_marl.views.render import FrameRenderer
+
+    reused = FrameRenderer()
+    for scenario in ("paper_s1", "three_fronts"):  # another map and asset
+        engine = SwarmEngagement(scenario, num_envs=1, seed=3, commander="scripted:heuristic")
+        engine.reset()
+        engine.observe()
+        for _ in range(3):
+            reused.rgb_array(engine)
+            engine.step(None, None)
+        assert np.array_equal(reused.rgb_array(engine), FrameRenderer().rgb_array(engine))
