@@ -34,9 +34,9 @@ GROUP_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b",
 class FrameRenderer:
     """Keeps one matplotlib figure and redraws only what changes between frames.
 
-    The map, the asset, the axes and the legend are drawn once per scenario and kept as
-    a background; each frame restores it and draws the units, the ellipses and the
-    title on top (blitting), which is several times faster than a full redraw.
+    The map, the asset, the axes and the legend are drawn once per scenario layout and
+    kept as a background; each frame restores it and draws the ellipses, the units and
+    the title on top (blitting), several times faster than a full redraw.
     """
 
     def __init__(self, size_px: int = 560, dpi: int = 80) -> None:
@@ -47,7 +47,6 @@ class FrameRenderer:
         self._window = None
         self._layout: tuple | None = None  # the scenario the background was drawn for
         self._background = None
-        self._ellipses: list[Ellipse] = []
 
     def _draw_background(self, cfg) -> None:
         layout = (cfg.map.half_extent, tuple(cfg.asset.position), cfg.asset.radius)
@@ -55,7 +54,6 @@ class FrameRenderer:
             return
         ax = self.axes
         ax.clear()
-        self._ellipses = []
         half_w, half_h = cfg.map.half_extent
         ax.set_xlim(-half_w, half_w)
         ax.set_ylim(-half_h, half_h)
@@ -65,9 +63,9 @@ class FrameRenderer:
         empty = np.empty((0, 2))
         self._ours = ax.scatter(*empty.T, s=9, c=GROUP_COLOURS[0], label="controlled")
         self._theirs = ax.scatter(*empty.T, s=9, c="black", marker="x", label="attackers")
-        self._legend = ax.legend(loc="upper right", fontsize=7)
+        ax.legend(loc="upper right", fontsize=7)  # part of the background
         self._title = ax.set_title(" \n ", fontsize=9)
-        for artist in (self._ours, self._theirs, self._legend, self._title):
+        for artist in (self._ours, self._theirs, self._title):
             artist.set_animated(True)  # drawn per frame, not into the background
         self.canvas.draw()
         self._background = self.canvas.copy_from_bbox(self.figure.bbox)
@@ -91,8 +89,6 @@ class FrameRenderer:
         self._ours.set_offsets(commander[commander_alive][:, POSITION])
         self._ours.set_color(colours)
         self._theirs.set_offsets(adversary[adversary_alive][:, POSITION])
-        for ellipse in self._ellipses:
-            ellipse.remove()
         scale = np.array([cfg.map.width, cfg.map.height])
         self._ellipses = [
             ellipse
@@ -100,8 +96,10 @@ class FrameRenderer:
             if (fit := engine.latest_fit(side)) is not None
             for ellipse in _mixture_ellipses(fit, env, scale, colour)
         ]
-        for ellipse in self._ellipses:
-            self.axes.add_patch(ellipse).set_animated(True)
+        for ellipse in self._ellipses:  # drawn, not added: add_patch would autoscale
+            ellipse.set_figure(self.figure)
+            ellipse.set_transform(self.axes.transData)
+            ellipse.set_clip_path(self.axes.patch)
 
         totals = {key: int(value[env]) for key, value in engine.episode_totals.items()}
         groups = int(decoded.group_count[env]) if decoded is not None else 0
@@ -111,7 +109,7 @@ class FrameRenderer:
             f"  |  alive {int(commander_alive.sum())} vs {int(adversary_alive.sum())}"
         )
         self.canvas.restore_region(self._background)
-        for artist in (*self._ellipses, self._ours, self._theirs, self._legend, self._title):
+        for artist in (*self._ellipses, self._ours, self._theirs, self._title):
             self.axes.draw_artist(artist)
 
     def rgb_array(self, engine, env: int = 0) -> np.ndarray:
