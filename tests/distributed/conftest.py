@@ -1,6 +1,9 @@
 """One local Ray instance (2 CPUs, no dashboard) shared by every Ray test of the session,
 started as `cluster.connect` starts one (workers at niceness 0: at Ray's default of 15 they
-starve beside any other job on the machine, and the tests then failed under load)."""
+starve beside any other job on the machine, and the tests then failed under load).
+
+Before Ray starts, this process fills numba's cache with the kernels the workers step
+with: on an empty cache each worker would otherwise compile them at the same time."""
 
 from __future__ import annotations
 
@@ -12,7 +15,10 @@ import pytest
 @pytest.fixture(scope="session")
 def ray_instance():
     ray = pytest.importorskip("ray")
+    from swarm_marl.bench.compile_kernels import compile_kernels
     from swarm_marl.cluster import RayConfig, connect
+
+    compile_kernels()  # every path: serial and parallel batches, the meta-solvers
 
     started = connect(RayConfig(num_cpus=2))
     yield ray

@@ -11,7 +11,7 @@ import torch
 from tensordict.nn import TensorDictSequential
 
 from swarm_marl.train import builders, load_run_config
-from swarm_marl.train.loop import TrainingRun, read_metrics, train
+from swarm_marl.train.loop import TrainingRun, load_checkpoint, read_metrics
 
 pytestmark = pytest.mark.slow  # a local Ray instance and training runs
 
@@ -34,38 +34,6 @@ RAY_COLLECTOR = [
     "agent.replay.batch_size=16",
     *[f"curriculum.stages.0.overrides.paper_s1={SMALL}".replace("'", "")],
 ]
-
-
-def test_a_tiny_training_run_collects_with_ray_workers(ray_instance, tmp_path, monkeypatch):
-    from torchrl.collectors.distributed import RayCollector
-
-    built, shapes = [], []
-    make_collector = builders.make_collector
-
-    def spy(*args, **kwargs):
-        collector = make_collector(*args, **kwargs)
-        built.append(collector)
-        return collector
-
-    monkeypatch.setattr(builders, "make_collector", spy)
-    original_after_batch = TrainingRun._after_batch
-
-    def after_batch(self, batch, stop):
-        shapes.append(tuple(batch.shape))
-        return original_after_batch(self, batch, stop)
-
-    monkeypatch.setattr(TrainingRun, "_after_batch", after_batch)
-    config = load_run_config("s1_only", "td3_small", RAY_COLLECTOR)
-    result = train(config, tmp_path / "run")
-    assert result.frames == 96 and result.updates == 3 * 2  # from 32 frames on
-    assert [type(c) for c in built] == [RayCollector] and built[0].num_workers == 2
-    assert shapes == [(2, 4, 4)] * 3  # (workers, envs per worker, steps)
-    metrics = read_metrics(tmp_path / "run" / "metrics.csv")
-    assert metrics["perf/fps"] and (tmp_path / "run" / "policy.pt").is_file()
-    # TorchRL's 60 s for the workers to join the weight sync was too short under load
-    from torchrl.weight_update import _ray as ray_weight_sync
-
-    assert ray_weight_sync._DIST_TIMEOUT >= builders.WEIGHT_SYNC_TIMEOUT
 
 
 def test_weights_reach_the_workers_after_an_update(ray_instance):
@@ -107,17 +75,29 @@ def _wait_until_dead(ray, actor) -> None:
             time.sleep(0.1)
 
 
-def test_a_killed_ray_worker_ends_the_run_in_one_line_and_it_resumes(
+def test_a_ray_run_collects_on_workers_and_resumes_after_a_killed_worker(
     ray_instance, tmp_path, monkeypatch, capsys
 ):
-    """A real `ray.kill` of a collector actor mid-run: one line naming the error and the
-    resume command, exit 2, the run folder kept; `--resume` then finishes the run."""
+    """A tiny training run on two Ray workers; a real `ray.kill` of a collector actor
+    after its first batch ends it in one line naming the error and the resume command,
+    exit 2, the run folder kept; `--resume` then finishes the run on Ray workers."""
+    from torchrl.collectors.distributed import RayCollector
+
     from swarm_marl.cli import main
 
+    built, shapes, killed = [], [], []
+    make_collector = builders.make_collector
+
+    def spy(*args, **kwargs):
+        collector = make_collector(*args, **kwargs)
+        built.append(collector)
+        return collector
+
+    monkeypatch.setattr(builders, "make_collector", spy)
     original_after_batch = TrainingRun._after_batch
-    killed = []
 
     def after_batch(self, batch, stop):
+        shapes.append(tuple(batch.shape))
         changed = original_after_batch(self, batch, stop)
         if not killed:
             killed.append(self.collector.remote_collectors[0])
@@ -132,6 +112,14 @@ def test_a_killed_ray_worker_ends_the_run_in_one_line_and_it_resumes(
     out = capsys.readouterr().out
     assert killed and code == 2 and "Traceback" not in out
     assert "collector worker died" in out and "swarm-marl train --resume" in " ".join(out.split())
-    monkeypatch.setattr(TrainingRun, "_after_batch", original_after_batch)
     assert main(["train", "--resume", str(run)]) == 0
+    assert [type(c) for c in built] == [RayCollector] * 2
+    assert all(c.num_workers == 2 for c in built)
+    assert set(shapes) == {(2, 4, 4)}  # (workers, envs per worker, steps)
+    finished = load_checkpoint(run)
+    assert finished["frames"] == 96 and finished["updates"] == 3 * 2  # from 32 frames on
     assert read_metrics(run / "metrics.csv")["perf/fps"] and (run / "policy.pt").is_file()
+    # TorchRL's 60 s for the workers to join the weight sync was too short under load
+    from torchrl.weight_update import _ray as ray_weight_sync
+
+    assert ray_weight_sync._DIST_TIMEOUT >= builders.WEIGHT_SYNC_TIMEOUT
