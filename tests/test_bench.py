@@ -48,17 +48,24 @@ def test_scale_rejects_an_unknown_family():
         benchmark_scale(["paper_s9"], steps=1)
 
 
-def test_an_isolated_row_reports_its_own_peak_memory():
-    (row,) = benchmark_scale(["paper_s2"], scales=[10], sizes=[2], backends=["numba"], steps=1)
-    assert row.units == 1000 and row.steps == 1 and row.ms_per_step > 0
-    assert row.memory_mib > 0  # a fresh process: the engine's own allocations show
+def test_bench_scale_command_prints_the_table_of_isolated_rows(capsys, monkeypatch):
+    from swarm_marl.bench import scale
 
+    rows = []
+    isolated = scale._isolated_scale_case
 
-def test_bench_scale_command_prints_the_table(capsys):
-    argv = ["bench", "scale", "--families", "paper_s2", "--scales", "1", "--scale-sizes", "2"]
+    def spy(case):
+        rows.append(isolated(case))
+        return rows[-1]
+
+    monkeypatch.setattr(scale, "_isolated_scale_case", spy)
+    argv = ["bench", "scale", "--families", "paper_s2", "--scales", "10", "--scale-sizes", "2"]
     assert main([*argv, "--steps", "1", "--backends", "numba"]) == 0
     out = capsys.readouterr().out
     assert "engine cost per swarm size" in out and "paper_s2" in out and "µs/unit-step" in out
+    (row,) = rows  # measured in a process of its own
+    assert row.units == 1000 and row.steps == 1 and row.ms_per_step > 0
+    assert row.memory_mib > 0  # a fresh process: the engine's own allocations show
 
 
 def test_torchrl_rows_run_with_the_stated_torch_threads_and_restore_them():
@@ -83,12 +90,18 @@ def test_bench_report_starts_with_the_header_and_rejects_unknown_targets(monkeyp
 
 
 def test_bench_train_json_has_quiet_and_contended_per_preset(capsys, monkeypatch):
-    # the four measurements in this process (the child process and the competing one are
-    # the next test's): the JSON's layout is what is checked here
+    # one measurement in this process, relabelled for the four cases (the child process
+    # and the competing one are the next test's): the JSON's layout is what is checked here
+    import dataclasses
+
     from swarm_marl.bench import train as bench_train
 
+    measured = []
+
     def in_process(agent, seconds, device, policy, condition):
-        return bench_train.measure_learner(agent, seconds, device, policy, condition, 1)
+        if not measured:
+            measured.append(bench_train.measure_learner(agent, seconds, device, collect_batches=1))
+        return dataclasses.replace(measured[0], policy=policy, condition=condition)
 
     monkeypatch.setattr(bench_train, "_measure_in_child", in_process)
     argv = ["bench", "train", "--agents", "td3_small", "--seconds", "0.1", "--json"]

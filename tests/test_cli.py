@@ -45,14 +45,6 @@ def test_bench_runs_small(capsys, monkeypatch):
     assert "0.2 s compiling into an empty cache, 0.2 s with the cache" in out
 
 
-@pytest.mark.slow
-def test_bench_env_with_steady_actions(capsys):
-    argv = ["bench", "env", "--env-sizes", "2", "--actions", "steady", "--backends", "numba"]
-    assert main(argv) == 0
-    out = " ".join(capsys.readouterr().out.split())
-    assert "steady actions" in out and "x paper pipeline" in out and "paper pipeline" in out
-
-
 def test_steady_bench_actions_hold_the_group_count():
     from swarm_marl.bench import BenchActions
 
@@ -83,11 +75,15 @@ def test_play_high_level_commanders_and_gif(tmp_path, capsys):
 
 
 @pytest.mark.slow
-def test_bench_env_and_stats_small(capsys):
-    assert main(["bench", "env", "--env-sizes", "2", "--scenario", "paper_easy"]) == 0
+def test_bench_env_with_steady_actions_and_batched_stats(capsys):
+    argv = ["bench", "env", "--env-sizes", "2", "--scenario", "paper_easy", "--steps", "3"]
+    assert main([*argv, "--actions", "steady", "--backends", "numba"]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "PettingZoo step on paper_easy (B = 1, steady actions)" in out
+    assert "x paper pipeline" in out and "native TorchRL env on paper_easy" in out
     assert main(["bench", "stats", "--stats-sizes", "4"]) == 0
     out = " ".join(capsys.readouterr().out.split())
-    assert "x paper pipeline" in out and "fit_gmm" in out and "numba/sklearn" in out
+    assert "fit_gmm" in out and "numba/sklearn" in out
 
 
 # ---------------------------------------------------------------- user errors: one line, exit 2

@@ -135,7 +135,8 @@ def stats_report(options: BenchOptions) -> Iterator[Block]:
 
 def env_report(options: BenchOptions) -> Iterator[Block]:
     scenario, actions = options.scenario, options.actions
-    rows = benchmark_pettingzoo(scenario, actions=actions)
+    steps = {} if options.steps is None else {"steps": options.steps}
+    rows = benchmark_pettingzoo(scenario, actions=actions, **steps)
     table = text_table(
         f"PettingZoo step on {scenario} (B = 1, {actions} actions)",
         ("backend", "ms/step", "steps/s", "x paper pipeline"),
@@ -164,6 +165,7 @@ def env_report(options: BenchOptions) -> Iterator[Block]:
         for row in benchmark_torchrl(
             scenario,
             options.env_sizes,
+            steps=options.steps or 0,
             actions=actions,
             backend=backend,
             threads=options.torch_threads,

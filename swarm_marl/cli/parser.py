@@ -122,7 +122,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="env rows: all-random actions, or a group count held per environment",
     )
     bench.add_argument("--sizes", type=positive_int, nargs="+", default=[1, 64, 1024])
-    bench.add_argument("--steps", type=positive_int, default=None, help="measured steps per size")
+    bench.add_argument(
+        "--steps",
+        type=positive_int,
+        default=None,
+        help="measured steps per size (engine, scale and env rows; default: each target's own)",
+    )
     bench.add_argument(
         "--torch-threads",
         type=positive_int,
