@@ -435,32 +435,41 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-@pytest.mark.parametrize("kill_after", [3, 2])
+@pytest.mark.parametrize(
+    ("kill_run", "kill_after", "generations"),
+    [("g000-commander", 3, 1), ("g001-adversary", 2, 2)],
+    ids=["between-checkpoints", "after-a-checkpoint-against-a-pool"],
+)
 def test_a_kill_9_inside_a_best_response_then_resume_equals_the_uninterrupted_run(
-    smoke, tmp_path, kill_after
+    smoke, tmp_path, kill_run, kill_after, generations
 ):
-    """SIGKILL after batch 3 (frame 96, between the checkpoints at 64 and 128) or 2 (just
-    after a checkpoint) of generation 1's adversary best response, then `--resume`: the
-    same snapshots, payoff table and meta-games as the uninterrupted run."""
+    """SIGKILL after batch 3 of generation 0's commander best response (frame 96, between
+    the checkpoints at 64 and 128), or after batch 2 (just after a checkpoint) of
+    generation 1's adversary best response (its opponent a pool of commanders), then
+    `--resume`: the same snapshots, payoff entries and meta-games as the uninterrupted run."""
     import subprocess  # the run must die for real, in a process of its own
     import sys
 
     reference, _ = smoke
-    config = write_config(tmp_path, exploitability_frames=0)
+    config = write_config(tmp_path, generations=generations, exploitability_frames=0)
     run = tmp_path / "run"
-    env = {**os.environ, "KILL_RUN": "g001-adversary", "KILL_AFTER": str(kill_after)}
+    env = {**os.environ, "KILL_RUN": kill_run, "KILL_AFTER": str(kill_after)}
     command = [sys.executable, "-c", KILL_INSIDE, "selfplay", str(config), "--run-dir", str(run)]
     killed = subprocess.run(command, env=env, capture_output=True, text=True, timeout=600)
     assert killed.returncode == -signal.SIGKILL, killed.stderr[-2000:]
     completed = json.loads((run / STATE_FILE).read_text())["completed"]
-    assert "g001/br-adversary" not in completed
-    assert (run / "runs" / "g001-adversary" / "checkpoint.pt").is_file()
+    generation, role = kill_run.split("-")
+    assert f"{generation}/br-{role}" not in completed
+    assert (run / "runs" / kill_run / "checkpoint.pt").is_file()
 
     assert main(["selfplay", "--resume", str(run)]) == 0
-    assert _snapshot_hashes(run) == _snapshot_hashes(reference)
-    rows = sorted((run / "payoff.csv").read_text().splitlines())
-    assert rows == sorted((reference / "payoff.csv").read_text().splitlines())
-    for name in ("g000", "g001"):
+    hashes = _snapshot_hashes(run)
+    assert hashes and hashes.items() <= _snapshot_hashes(reference).items()
+    rows = (run / "payoff.csv").read_text().splitlines()
+    reference_rows = (reference / "payoff.csv").read_text().splitlines()
+    assert rows[0] == reference_rows[0] and set(rows) <= set(reference_rows)
+    assert len(rows) - 1 == (2 if generations == 1 else 6)
+    for name in [f"g{index:03d}" for index in range(generations)]:
         assert json.loads((run / f"meta/{name}.json").read_text()) == json.loads(
             (reference / f"meta/{name}.json").read_text()
         )

@@ -343,6 +343,8 @@ def test_a_stop_request_that_skipped_updates_says_its_resume_is_not_exact(
 def test_a_multi_process_collector_says_its_resume_is_not_exact(
     tmp_path, monkeypatch, quick_evaluation
 ):
+    """Trains on a worker process (the `collector.backend=process` option), then resumes
+    after a crash with a warning that the collection is not replayed."""
     config = run_config(["total_frames=256", "agent.collector.backend=process"])
     folder = tmp_path / "process"
     with monkeypatch.context() as patch:
@@ -351,7 +353,8 @@ def test_a_multi_process_collector_says_its_resume_is_not_exact(
             train(config, folder, console=QUIET)
     assert ckpt.load_checkpoint(folder)["collection"]["kind"] == "unsaved"
     with pytest.warns(UserWarning, match="backend=process.*not saved"):
-        train(config, folder, resume=True, console=QUIET)
+        result = train(config, folder, resume=True, console=QUIET)
+    assert result.frames >= 256 and not result.interrupted
 
 
 # ---------------------------------------------------------------------------- the engine

@@ -198,16 +198,6 @@ def test_critic_loss_decreases_on_a_fixed_buffer():
     assert sum(losses[-10:]) / 10 < 0.5 * sum(losses[:10]) / 10
 
 
-def test_multi_process_collector_option(tmp_path):
-    overrides = [a for a in TINY if a != "--set"] + [
-        "total_frames=256",
-        "collector.backend=process",  # shortcut for agent.collector.backend
-        "collector.num_workers=2",
-    ]
-    result = train(load_run_config("quick", "td3_small", overrides), tmp_path / "proc")
-    assert result.frames >= 256 and not result.interrupted
-
-
 def test_collector_num_collectors_of_older_configs_reads_as_num_workers():
     from swarm_marl.train.config import CollectorConfig
 
