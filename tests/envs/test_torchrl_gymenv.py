@@ -22,7 +22,7 @@ SMALL = {"commander.spawn.0.count": 12, "adversary.spawn.0.count": 6}
 
 @pytest.mark.parametrize(
     ("env_id", "num_envs"),
-    [("swarm_marl/Commander-v0", 0), ("swarm_marl:swarm_marl/Commander-v0", 4)],
+    [("swarm_marl/Commander-v0", 0), ("swarm_marl:swarm_marl/Commander-v0", 2)],
 )
 def test_torchrl_gymenv_builds_checks_and_rolls_out(env_id, num_envs):
     env = GymEnv(
