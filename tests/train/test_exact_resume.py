@@ -13,6 +13,7 @@ import io
 import json
 import math
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -20,6 +21,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 from rich.console import Console
@@ -74,13 +76,25 @@ def run_config(
 def quick_evaluation(monkeypatch):
     """Evaluations without episode GIFs and without the final baselines (pictures and
     figures after the last update, the slow part of a tiny run); training is unchanged."""
+    evaluate_quickly(monkeypatch.setattr)
+
+
+def seed_global_rngs() -> None:
+    """numpy's and Python's global generators, which a checkpoint saves and restores but
+    training never seeds: a run in another process starts from the same states."""
+    np.random.seed(0)
+    random.seed(0)
+
+
+def evaluate_quickly(setattr: Callable[[Any, str, Any], None]) -> None:
+    """`quick_evaluation` with `setattr` (a monkeypatch's, or the builtin in a child)."""
     evaluate = train_loop.evaluate
 
     def without_gifs(*args, frames_out=None, **kwargs):
         return evaluate(*args, frames_out=None, **kwargs)
 
-    monkeypatch.setattr(train_loop, "evaluate", without_gifs)
-    monkeypatch.setattr(train_loop.TrainingRun, "_evaluate_baselines", lambda self: {})
+    setattr(train_loop, "evaluate", without_gifs)
+    setattr(train_loop.TrainingRun, "_evaluate_baselines", lambda self: {})
 
 
 def _crash_past(frames: int, action: Callable[[], None]):
@@ -195,10 +209,14 @@ def test_a_crash_after_a_checkpoint_resumes_to_the_same_weights(
 
 
 @pytest.mark.slow
-def test_a_crash_of_a_run_against_a_pool_resumes_to_the_same_weights(
+def test_a_run_against_a_pool_resumes_to_the_same_weights_after_crashes_or_a_kill_9(
     tmp_path, monkeypatch, quick_evaluation, scripted_pool
 ):
+    """Two crashes in this process, and a SIGKILL of a training process of its own (no
+    cleanup, no last save), each resumed: the uninterrupted run's weights, replay and
+    metrics."""
     config = run_config([f"opponent=pool:{scripted_pool}"])
+    seed_global_rngs()
     train(config, tmp_path / "reference", console=QUIET)
     resumed_from = crash_and_resume(config, tmp_path / "resumed", monkeypatch, 200, 470)
     assert_same_run(tmp_path / "reference", tmp_path / "resumed")
@@ -206,6 +224,21 @@ def test_a_crash_of_a_run_against_a_pool_resumes_to_the_same_weights(
         assert in_progress(collection)
         engine = collection["state"]["env"]["parts"][0]["engine"]
         assert set(engine["drivers"]["adversary"]["member_of"].tolist()) == {0, 1}
+
+    (tmp_path / "config.json").write_text(config.model_dump_json())
+    command = [sys.executable, "-c", KILLED_RUN, str(tmp_path / "config.json")]
+    environment = {**os.environ, "PYTHONPATH": str(REPO)}
+    killed = subprocess.run(
+        [*command, str(tmp_path / "killed"), "420"],
+        cwd=REPO,
+        env=environment,
+        capture_output=True,
+        timeout=600,
+    )
+    assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()[-2000:]
+    assert ckpt.load_checkpoint(tmp_path / "killed")["frames"] == 384
+    train(config, tmp_path / "killed", resume=True, console=QUIET)
+    assert_same_run(tmp_path / "reference", tmp_path / "killed")
 
 
 @pytest.mark.slow
@@ -268,32 +301,14 @@ from pathlib import Path
 from rich.console import Console
 from swarm_marl.train import loop, train
 from swarm_marl.train.config import RunConfig
-from tests.train.test_exact_resume import _crash_past
+from tests.train.test_exact_resume import _crash_past, evaluate_quickly, seed_global_rngs
 config = RunConfig.model_validate_json(Path(sys.argv[1]).read_text())
 kill = lambda: os.kill(os.getpid(), signal.SIGKILL)
+evaluate_quickly(setattr)  # as the reference run was evaluated
+seed_global_rngs()  # as before the reference run
 loop.TrainingRun._after_batch = _crash_past(int(sys.argv[3]), kill)
 train(config, sys.argv[2], console=Console(quiet=True))
 """
-
-
-@pytest.mark.slow
-def test_a_sigkilled_training_process_resumes_to_the_same_weights(tmp_path, scripted_pool):
-    config = run_config([f"opponent=pool:{scripted_pool}"])
-    (tmp_path / "config.json").write_text(config.model_dump_json())
-    command = [sys.executable, "-c", KILLED_RUN, str(tmp_path / "config.json")]
-    environment = {**os.environ, "PYTHONPATH": str(REPO)}
-    killed = subprocess.run(
-        [*command, str(tmp_path / "resumed"), "420"],
-        cwd=REPO,
-        env=environment,
-        capture_output=True,
-        timeout=600,
-    )
-    assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()[-2000:]
-    assert ckpt.load_checkpoint(tmp_path / "resumed")["frames"] == 384
-    train(config, tmp_path / "resumed", resume=True, console=QUIET)
-    train(config, tmp_path / "reference", console=QUIET)
-    assert_same_run(tmp_path / "reference", tmp_path / "resumed")
 
 
 @pytest.mark.slow

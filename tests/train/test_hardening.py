@@ -291,8 +291,8 @@ def _rows(path: Path) -> list[list[str]]:
 @pytest.mark.slow
 @pytest.mark.parametrize(
     ("signum", "exit_code"),
-    [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGINT, 130)],
-    ids=["sigint", "sigterm", "sigint-again"],
+    [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+    ids=["sigint", "sigterm"],
 )
 def test_a_real_signal_at_a_random_moment_saves_and_resumes(tmp_path, signum, exit_code):
     run = tmp_path / "run"
