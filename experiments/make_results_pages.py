@@ -240,6 +240,14 @@ TABLES = {
         "training on one thread), then six fresh 24k-frame attackers as above (two "
         "processes of three seeds, one thread each), 64 episodes each.",
     ),
+    "robustness/selfplay_dagger.csv": Table(
+        "Self-play with DAgger-style labels in the commander's best responses",
+        "g006 of `swarm-marl selfplay experiments/selfplay_dagger.yaml` (seed 0; the heuristic "
+        "labels every state each commander best response's collector visits, against the "
+        "scripted and learned attackers; 89.1 min on one thread beside other jobs), then six "
+        "fresh 24k-frame attackers as above (two processes of three seeds, one thread "
+        "each), 64 episodes each.",
+    ),
     "robustness/robustness.csv": Table("Robustness check"),
     "heuristic_gaps/gaps.csv": Table(
         "Gaps to the heuristic per scripted attack",
@@ -265,6 +273,12 @@ TABLES = {
         "The commander of the DAgger table on the robustness page minus the heuristic, 128 "
         "paired episodes per attack (evaluation seeds 12345 and 777), paired bootstrap "
         "intervals (10,000 resamples).",
+    ),
+    "heuristic_gaps/selfplay_dagger.csv": Table(
+        "Self-play with DAgger-style labels",
+        "The commander of the self-play DAgger table on the robustness page minus the "
+        "heuristic, 128 paired episodes per attack (evaluation seeds 12345 and 777), paired "
+        "bootstrap intervals (10,000 resamples).",
     ),
     "heuristic_gaps/heuristic_gaps.csv": Table("Heuristic gaps"),
     "learner/bench_train.csv": Table(
