@@ -90,13 +90,13 @@ class FrameRenderer:
         self._ours.set_color(colours)
         self._theirs.set_offsets(adversary[adversary_alive][:, POSITION])
         scale = np.array([cfg.map.width, cfg.map.height])
-        self._ellipses = [
+        ellipses = [
             ellipse
             for side, colour in (("commander", "#1f3fbf"), ("adversary", "#d62728"))
             if (fit := engine.latest_fit(side)) is not None
             for ellipse in _mixture_ellipses(fit, env, scale, colour)
         ]
-        for ellipse in self._ellipses:  # drawn, not added: add_patch would autoscale
+        for ellipse in ellipses:  # drawn, not added: add_patch would autoscale
             ellipse.set_figure(self.figure)
             ellipse.set_transform(self.axes.transData)
             ellipse.set_clip_path(self.axes.patch)
@@ -109,7 +109,7 @@ class FrameRenderer:
             f"  |  alive {int(commander_alive.sum())} vs {int(adversary_alive.sum())}"
         )
         self.canvas.restore_region(self._background)
-        for artist in (*self._ellipses, self._ours, self._theirs, self._title):
+        for artist in (*ellipses, self._ours, self._theirs, self._title):
             self.axes.draw_artist(artist)
 
     def rgb_array(self, engine, env: int = 0) -> np.ndarray:
