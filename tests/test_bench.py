@@ -135,3 +135,23 @@ def test_bench_train_table_and_one_line_errors(capsys):
     assert "only with the train target" in capsys.readouterr().out
     assert main(["bench", "train", "--agents", "td3_nosuch"]) == 2
     assert "td3_nosuch" in capsys.readouterr().out
+
+
+def test_steps_sets_the_env_rows_and_each_target_keeps_its_default_without_it(monkeypatch):
+    from swarm_marl.bench import EnvBenchRow, tables
+
+    seen = []
+
+    def pettingzoo(scenario, actions="random", **kwargs):
+        seen.append(("pettingzoo", kwargs.get("steps")))
+        return [EnvBenchRow(name, 1, 1, 1.0) for name in ("numba", "paper pipeline")]
+
+    def torchrl(scenario, sizes, steps=0, **kwargs):
+        seen.append(("torchrl", steps))
+        return [EnvBenchRow("numba", 1, 1, 1.0, 0.0, 1)]
+
+    monkeypatch.setattr(tables, "benchmark_pettingzoo", pettingzoo)
+    monkeypatch.setattr(tables, "benchmark_torchrl", torchrl)
+    list(tables.env_report(BenchOptions(steps=3, env_sizes=[1], backends=["numba"])))
+    list(tables.env_report(BenchOptions(env_sizes=[1], backends=["numba"])))
+    assert seen == [("pettingzoo", 3), ("torchrl", 3), ("pettingzoo", None), ("torchrl", 0)]
