@@ -43,19 +43,33 @@ from swarm_marl.evaluation.intervals import (
     stratified_bootstrap_ci,
 )
 from swarm_marl.sides import HeuristicCommander
+from swarm_marl.sides.observed_heuristic import ObservedHeuristicCommander
 from swarm_marl.train import load_policy
 
 BASE_SETS = ["reward.exited=1.0"]
 MIXTURE_ONLY = "heuristic:mixture-only"
 """`--commander` value for the heuristic without its straggler chase (targets from the
 attacker mixture only, even with five or fewer attackers left)."""
+OBSERVED = "heuristic:observed"
+"""`--commander` value for the heuristic held to the commander's observation
+(`ObservedHeuristicCommander`); `heuristic:observed:exact=heading+speed` reads the named
+`EXACT_FIELDS` from the engine instead."""
 DRAWS = 10_000
 
 
 def commander_from(spec: str):
-    """A saved policy or run folder, or `MIXTURE_ONLY`."""
+    """A saved policy or run folder, `MIXTURE_ONLY`, or `OBSERVED` (with `:exact=...`)."""
     if spec == MIXTURE_ONLY:
         return HeuristicCommander(seed=0, chase_stragglers=False)
+    if spec == OBSERVED or spec.startswith(OBSERVED + ":"):
+        rest = spec.removeprefix(OBSERVED).removeprefix(":")
+        if rest and not rest.startswith("exact="):
+            raise SystemExit(f"--commander {spec}: expected {OBSERVED}[:exact=field+field]")
+        exact = [f for f in rest.removeprefix("exact=").split("+") if f]
+        try:
+            return ObservedHeuristicCommander(exact=exact)
+        except ValueError as error:
+            raise SystemExit(f"--commander {spec}: {error}") from None
     return load_policy(spec)[0]
 
 
@@ -94,7 +108,7 @@ def result_rows(report: dict) -> list[dict]:
             (commander, "mean gap", figures["mean"], figures["ci95"])
             for commander, figures in zip(report["commanders"], row["per_commander"], strict=True)
         ]
-        if len(report["commanders"]) > 1:
+        if len(report["commanders"]) > 1 and report.get("pooled", True):
             cells.append(("all commanders", "mean of the mean gaps", row["mean"], row["mean_ci95"]))
             cells.append(("all commanders", "IQM of the mean gaps", row["iqm"], row["iqm_ci95"]))
         for commander, statistic, value, (low, high) in cells:
@@ -116,7 +130,16 @@ def result_rows(report: dict) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--commander", action="append", required=True, help=f"policy, run or {MIXTURE_ONLY}"
+        "--commander",
+        action="append",
+        required=True,
+        help=f"policy, run, {MIXTURE_ONLY} or {OBSERVED}[:exact=...]",
+    )
+    parser.add_argument(
+        "--variants",
+        action="store_true",
+        help="the commanders are different commanders, not training seeds of one recipe: "
+        "no pooled rows",
     )
     parser.add_argument("--set", dest="sets", action="append", default=[])
     parser.add_argument("--episodes", type=int, default=64, help="per evaluation seed")
@@ -137,6 +160,7 @@ def main() -> None:
     agents = [commander_from(spec) for spec in args.commander]
     report = {"commanders": args.commander, "overrides": args.sets, "episodes": args.episodes}
     report["eval_seeds"], report["attacks"] = args.eval_seeds, {}
+    report["pooled"] = not args.variants
     report["hardware"] = hardware()
     play = {"episodes": args.episodes, "seeds": args.eval_seeds}
     for name in available_strategies():
@@ -150,13 +174,15 @@ def main() -> None:
         )
         row = {"heuristic": float(heuristic.mean()), **summarise(gaps)}
         report["attacks"][name] = row
+        pooled = (
+            f" || mean {row['mean']:+.2f} [{row['mean_ci95'][0]:+.2f}, {row['mean_ci95'][1]:+.2f}]"
+        )
         cells = " | ".join(
             f"{c['mean']:+.2f} [{c['ci95'][0]:+.2f}, {c['ci95'][1]:+.2f}]"
             for c in row["per_commander"]
         )
         print(
-            f"{name:9s} heuristic {row['heuristic']:.1f} | {cells} || mean {row['mean']:+.2f} "
-            f"[{row['mean_ci95'][0]:+.2f}, {row['mean_ci95'][1]:+.2f}]",
+            f"{name:9s} heuristic {row['heuristic']:.1f} | {cells}{pooled * report['pooled']}",
             flush=True,
         )
     args.out.parent.mkdir(parents=True, exist_ok=True)

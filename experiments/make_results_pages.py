@@ -280,6 +280,14 @@ TABLES = {
         "heuristic, 128 paired episodes per attack (evaluation seeds 12345 and 777), paired "
         "bootstrap intervals (10,000 resamples).",
     ),
+    "heuristic_gaps/observation.csv": Table(
+        "The heuristic held to the commander's observation",
+        "`ObservedHeuristicCommander` (the heuristic's plan from the observation vector "
+        "alone) minus the heuristic, then the same with the named fields read from the "
+        "engine instead (`:exact=...`); the first row is the heuristic without its straggler "
+        "chase. 128 paired episodes per attack (evaluation seeds 12345 and 777), paired "
+        "bootstrap intervals (10,000 resamples).",
+    ),
     "heuristic_gaps/heuristic_gaps.csv": Table("Heuristic gaps"),
     "learner/bench_train.csv": Table(
         "TD3 updates per second, quiet and contended",

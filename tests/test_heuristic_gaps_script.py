@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tests.conftest import experiment_script
 
@@ -48,3 +49,19 @@ def test_rows_per_attack_and_commander_then_pooled():
     ]
     assert rows[0]["gap"] == -1.0 and rows[0]["episodes"] == 8
     assert {r["eval_seeds"] for r in rows} == {"12345 777"}
+
+
+def test_variants_get_no_pooled_rows_and_observed_specs_parse():
+    gaps = _script()
+    table = np.stack([np.full(8, -1.0), np.full(8, 1.0)])
+    report = {"commanders": ["a", "b"], "overrides": [], "episodes": 4, "pooled": False}
+    report["eval_seeds"] = [1]
+    report["attacks"] = {"direct": {"heuristic": 46.5, **gaps.summarise(table, draws=500)}}
+    assert [r["commander"] for r in gaps.result_rows(report)] == ["a", "b"]
+    assert gaps.commander_from("heuristic:observed").exact == ()
+    both = gaps.commander_from("heuristic:observed:exact=heading+speed")
+    assert both.exact == ("heading", "speed")
+    with pytest.raises(SystemExit, match="exact: unknown field"):
+        gaps.commander_from("heuristic:observed:exact=headings")
+    with pytest.raises(SystemExit, match=r"expected heuristic:observed\[:exact="):
+        gaps.commander_from("heuristic:observed:heading")

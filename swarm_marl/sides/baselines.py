@@ -85,8 +85,8 @@ class HeuristicCommander:
 
     def __call__(self, engine: CommanderView) -> torch.Tensor:
         cfg = engine.config
-        limits, groups_max = cfg.dynamics, cfg.action.max_groups
-        commander, adversary = engine.sides["commander"], engine.sides["adversary"]
+        groups_max = cfg.action.max_groups
+        adversary = engine.sides["adversary"]
         fit = engine.latest_fit("adversary")
         if fit is None:
             engine.observe()
@@ -105,18 +105,33 @@ class HeuristicCommander:
             )
         count = valid.sum(1).clamp(1, groups_max)
 
-        # Predict the decoder's groups: the same k-means features and warm start (exact
-        # where the decoder warm-starts; a cold k-means++ of our own elsewhere).
-        alive = commander.alive
+        group_state = self._predicted_groups(engine, count)
+        attack_velocity = _mean_velocity(adversary.state, adversary.alive)
+        return self._act(
+            engine, count, group_state, target_mean, target_spread, valid, attack_velocity
+        )
+
+    def _predicted_groups(self, engine: CommanderView, count: torch.Tensor) -> dict:
+        """`_group_means` of the groups the decoder will form for (B,) `count` groups.
+
+        The same k-means features and warm start as the decoder (exact where it
+        warm-starts; a cold k-means++ of our own elsewhere), slots west to east.
+        """
+        commander, alive = engine.sides["commander"], engine.sides["commander"].alive
         k = torch.minimum(count, alive.sum(1).clamp_min(1))
         features, init, warm = engine.group_warm_start("commander", k)
         clusters = kmeans(features, k, alive, init=init, warm=warm, seed=self.seed)
         slot_of_cluster = self._west_to_east(clusters.centroids, k)
         slot = torch.gather(slot_of_cluster, 1, clusters.labels)  # (B, N)
-        group_state = _group_means(commander.state, alive, slot, groups_max)
+        return _group_means(commander.state, alive, slot, engine.config.action.max_groups)
 
+    def _act(
+        self, engine, count, group_state, target_mean, target_spread, valid, attack_velocity
+    ) -> torch.Tensor:
+        """The action from the groups (`_group_means` keys) and the attacker targets:
+        (B, K, 2) means and (B, K) spreads in metres, (B, K) `valid`, (B, 2) velocity."""
+        limits, groups_max = engine.config.dynamics, engine.config.action.max_groups
         target = self._assign(group_state["position"], target_mean, valid, count, groups_max)
-        attack_velocity = _mean_velocity(adversary.state, adversary.alive)
         distance = (target - group_state["position"]).norm(dim=-1)
         closing = limits.v_max + attack_velocity.norm(dim=-1, keepdim=True)
         intercept = target + attack_velocity[:, None] * (distance / closing)[..., None]
@@ -129,9 +144,9 @@ class HeuristicCommander:
         # Open the group up (heading noise) while it is narrower than its target.
         spread_gap = (spread_target - group_state["spread"]).clamp_min(0.0)
         std_omega = (self.spread_gain * spread_gap / 1000.0 * limits.omega_max).clamp(
-            0.0, cfg.action.std_max[1]
+            0.0, engine.config.action.std_max[1]
         )
-        std_v = torch.full_like(std_omega, 0.1 * cfg.action.std_max[0])
+        std_v = torch.full_like(std_omega, 0.1 * engine.config.action.std_max[0])
         return self._encode(engine, count, controls, std_v, std_omega)
 
     @staticmethod
