@@ -306,6 +306,16 @@ class ObservationConfig(Section):
     convergence over steps instead of waiting for the slowest environment."""
     min_std: PositiveFloat = 10.0
     """Covariance floor as a standard deviation in metres (regularises coincident units)."""
+    groups: bool = False
+    """`extended` only: append, per group slot of the side's last decoded action, what its
+    alive units do now (`GROUP_FIELDS`); zeros before a side's first decode of an episode
+    and for a side that does not act through groups (a scripted strategy)."""
+
+    @model_validator(mode="after")
+    def _groups_need_extended(self) -> ObservationConfig:
+        if self.groups and self.layout != "extended":
+            raise ValueError(f"groups: needs layout extended (got layout {self.layout})")
+        return self
 
 
 class ActionConfig(Section):

@@ -16,6 +16,10 @@ MIXTURE_FIELDS = GMM_FIELDS  # its 0.1 name, kept for 0.2.x
 COMPONENT_MEAN, COMPONENT_COVARIANCE = slice(0, 2), slice(2, 6)  # within GMM_FIELDS
 MOTION_FIELDS = ("vx", "vy", "omega")
 """One component's numbers in a motion block: v cos θ / v_max, v sin θ / v_max, ω / ω_max."""
+GROUP_FIELDS = ("fraction", "mean_x", "mean_y", "heading_x", "heading_y", "speed", "omega")
+"""One group slot's numbers in the groups block (`observation.groups`): its share of the
+side's alive units, their mean position, mean heading vector, mean v / v_max and mean
+ω / ω_max."""
 
 
 def observation_layout(config: ScenarioConfig) -> dict[str, slice]:
@@ -24,7 +28,8 @@ def observation_layout(config: ScenarioConfig) -> dict[str, slice]:
     `own_mixture`, `other_mixture`: K × `GMM_FIELDS` each; with the extended
     layout then `own_weights`, `other_weights` (K each), `own_alive`, `other_alive`
     (alive fractions), `time_left` (one each), `own_motion`, `other_motion`
-    (K × `MOTION_FIELDS` each). The slices tile the vector without gaps.
+    (K × `MOTION_FIELDS` each), and with `observation.groups` then `own_groups`
+    (`action.max_groups` × `GROUP_FIELDS`). The slices tile the vector without gaps.
     """
     k = config.observation.n_components
     sizes = {"own_mixture": len(GMM_FIELDS) * k, "other_mixture": len(GMM_FIELDS) * k}
@@ -38,6 +43,8 @@ def observation_layout(config: ScenarioConfig) -> dict[str, slice]:
             own_motion=len(MOTION_FIELDS) * k,
             other_motion=len(MOTION_FIELDS) * k,
         )
+        if config.observation.groups:
+            sizes["own_groups"] = len(GROUP_FIELDS) * config.action.max_groups
     layout, start = {}, 0
     for name, size in sizes.items():
         layout[name] = slice(start, start + size)
@@ -72,6 +79,18 @@ def observation_bounds(config: ScenarioConfig) -> tuple[np.ndarray, np.ndarray]:
         "alive": ([0.0], [1.0]),
         "time_left": ([0.0], [1.0]),
         "motion": ([-1.0], [1.0]),
+        "groups": (
+            [
+                0.0,
+                -bx,
+                -by,
+                -1.0,
+                -1.0,
+                min(0.0, config.dynamics.v_min / config.dynamics.v_max),
+                -1.0,
+            ],
+            [1.0, bx, by, 1.0, 1.0, 1.0, 1.0],
+        ),
     }
     low, high = (np.empty(observation_size(config), np.float32) for _ in range(2))
     for part, where in observation_layout(config).items():
@@ -85,6 +104,7 @@ __all__ = [
     "COMPONENT_COVARIANCE",
     "COMPONENT_MEAN",
     "GMM_FIELDS",
+    "GROUP_FIELDS",
     "MIXTURE_FIELDS",
     "MOTION_FIELDS",
     "observation_bounds",

@@ -41,12 +41,12 @@ from swarm_marl.adversaries import AttackStrategy, EngagementView
 from swarm_marl.config import ConfigError, ScenarioConfig, load_scenario
 from swarm_marl.core import BatchRandom, SpawnDistribution
 from swarm_marl.core.memory import check_memory
-from swarm_marl.core.observation_layout import observation_size
+from swarm_marl.core.observation_layout import observation_layout, observation_size
 from swarm_marl.core.rng import Seed, check_seeds
 from swarm_marl.core.sides import SIDES, Side
 from swarm_marl.engine.backend import BACKENDS, Backend, choose_backend, make_backend
 from swarm_marl.engine.control import DecodedAction
-from swarm_marl.engine.observation import copy_tensor
+from swarm_marl.engine.observation import copy_tensor, group_block
 from swarm_marl.engine.outcome import COUNTER_KEYS, STEP_COUNTERS, StepOutcome
 from swarm_marl.engine.rewards import adversary_reward, commander_reward_terms
 from swarm_marl.profiling import PhaseTimer
@@ -139,6 +139,7 @@ class SwarmEngagement:
         self.observation_size = observation_size(cfg)
         self.action_size = cfg.action.action_size
         self.last_decoded: dict[str, DecodedAction] = {}
+        self._groups_part = observation_layout(self.config).get("own_groups")
         self.last_observations: dict[str, torch.Tensor] = {}
         strategy = cfg.adversary.strategy
         self.drivers: dict[str, Driver | None] = {
@@ -396,7 +397,26 @@ class SwarmEngagement:
             time_left,
             only=only,
         )
+        self._write_groups(self.last_observations, self.last_decoded)
         return self.last_observations
+
+    def _write_groups(
+        self, observations: dict[str, torch.Tensor], decoded: Mapping[str, DecodedAction]
+    ) -> None:
+        """Fill each side's `own_groups` part (`observation.groups`) in place: the groups
+        of its last decoded action, zeros where it has none in this episode yet."""
+        where = self._groups_part
+        if where is None:
+            return
+        started = (self.step_count > 0)[:, None]  # a decode since the episode began
+        for side, vector in observations.items():
+            side_decoded = decoded.get(side)
+            if side_decoded is None:
+                vector[:, where] = 0.0
+                continue
+            units = self.sides[side]
+            block = group_block(self.config, units.state, units.alive, side_decoded.slots)
+            vector[:, where] = torch.where(started, block, 0.0).to(vector.dtype)
 
     def _time_left(self) -> Any:
         """(B,) float32 fraction of the episode's decision steps left."""
@@ -452,10 +472,10 @@ class SwarmEngagement:
                     name, controls[side], self.sides[side].num_units
                 )
         outcome = self._advance(controls["commander"], controls["adversary"])
+        self.last_decoded = decoded
         with self._phase("observation"):
             outcome.observations = self.observe()
         outcome.decoded = decoded
-        self.last_decoded = decoded
         return outcome
 
     def _step_fused(self, commander_action: torch.Tensor) -> StepOutcome:
@@ -464,8 +484,9 @@ class SwarmEngagement:
             commander_action, self.sides, self.engagement_rng, self.step_count, self.episode_totals
         )
         outcome = self._outcome(counters)
-        self.last_observations = outcome.observations = observations
         outcome.decoded = self.last_decoded = {"commander": decoded}
+        self._write_groups(observations, self.last_decoded)
+        self.last_observations = outcome.observations = observations
         return outcome
 
     def zero_controls(self, side: str = "commander") -> torch.Tensor:

@@ -10,6 +10,10 @@ part is `observation_layout(config)[name]`, the one place that defines it):
   per swarm, per component, the responsibility-weighted mean motion
   `[v cos θ / v_max, v sin θ / v_max, ω / ω_max]` (0 for an empty component).
 
+With `observation.groups`, `own_groups` follows: per group slot of the side's last
+decoded action, `GROUP_FIELDS` of its alive units (`group_block`; zeros before the
+side's first decode of an episode, and for a side without decoded groups).
+
 The motion part is not in the paper: with second-order controls (the action sets
 accelerations) a policy that sees positions only cannot tell where its groups are
 heading or how fast they turn.
@@ -40,6 +44,7 @@ from swarm_marl.core.observation_layout import (  # the layout names, re-exporte
     COMPONENT_COVARIANCE,
     COMPONENT_MEAN,
     GMM_FIELDS,
+    GROUP_FIELDS,
     MIXTURE_FIELDS,
     MOTION_FIELDS,
     covariance_floor,
@@ -233,9 +238,39 @@ class SwarmObserver:
                 own_motion=own.motion.flatten(1),
                 other_motion=other.motion.flatten(1),
             )
+        if "own_groups" in self.layout:  # the engine writes it (`write_groups`)
+            width = self.layout["own_groups"].stop - self.layout["own_groups"].start
+            parts["own_groups"] = own.motion.new_zeros(own.motion.shape[0], width)
         vector = torch.cat([parts[name] for name in self.layout], dim=1).to(torch.float32)
         vector = torch.nan_to_num(vector, nan=0.0)  # defensive: the fit is finite by design
         return torch.maximum(torch.minimum(vector, self.high), self.low)
+
+
+def group_block(
+    config: ScenarioConfig, state: torch.Tensor, alive: torch.Tensor, slots: torch.Tensor
+) -> torch.Tensor:
+    """(B, G × `GROUP_FIELDS`) what each group slot's alive units do now.
+
+    state (B, N, 5), alive (B, N), slots (B, N) the last decode's slot per unit (-1: none).
+    An empty slot is all zeros; so is every slot of a side with no alive unit.
+    """
+    groups, limits = config.action.max_groups, config.dynamics
+    member = torch.nn.functional.one_hot(slots.clamp_min(0), groups).to(state.dtype)
+    member = member * (alive & (slots >= 0))[..., None].to(state.dtype)  # (B, N, G)
+    size = member.sum(1)  # (B, G)
+    scale = state.new_tensor(position_scale(config))
+    unit = torch.cat(
+        [
+            state[..., POSITION] / scale,
+            heading_vectors(state[..., THETA]),
+            state[..., V, None] / limits.v_max,
+            state[..., OMEGA, None] / limits.omega_max,
+        ],
+        dim=-1,
+    )  # (B, N, 6)
+    mean = (member.transpose(1, 2) @ unit) / size.clamp_min(1.0)[..., None]  # (B, G, 6)
+    share = size / alive.sum(1, keepdim=True).clamp_min(1).to(state.dtype)
+    return torch.cat([share[..., None], mean], dim=-1).flatten(1)
 
 
 def copy_tensor(tensor: torch.Tensor) -> torch.Tensor:
@@ -316,6 +351,7 @@ __all__ = [
     "COMPONENT_COVARIANCE",
     "COMPONENT_MEAN",
     "GMM_FIELDS",
+    "GROUP_FIELDS",
     "MIXTURE_FIELDS",
     "MOTION_FIELDS",
     "SwarmObserver",
@@ -323,6 +359,7 @@ __all__ = [
     "copy_tensor",
     "fit_from_state",
     "fit_state",
+    "group_block",
     "observation_bounds",
     "observation_layout",
     "observation_size",

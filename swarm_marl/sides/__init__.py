@@ -5,12 +5,14 @@
 * `drivers`: what acts for a side the caller does not drive, given a `DriverView`;
 * `policies`: frozen policies and pools; `policy_files`: the weights-only policy file;
 * `networks`: the actor and critic networks; `baselines`: the heuristic and random
-  commanders used as references in every evaluation.
+  commanders used as references in every evaluation; `observed_heuristic`: the
+  heuristic's plan held to the commander's observation.
 """
 
 from swarm_marl.core.sides import SIDES
 from swarm_marl.sides.baselines import COMMANDERS, HeuristicCommander, RandomCommander
 from swarm_marl.sides.drivers import Driver, DriverView, make_driver
+from swarm_marl.sides.observed_heuristic import ObservedHeuristicCommander
 from swarm_marl.sides.policies import FrozenPolicy, read_pool
 from swarm_marl.sides.policy_files import CheckpointError, load_policy_file, save_policy
 from swarm_marl.sides.specs import SideSpec, parse_side_spec
@@ -23,6 +25,7 @@ __all__ = [
     "DriverView",
     "FrozenPolicy",
     "HeuristicCommander",
+    "ObservedHeuristicCommander",
     "RandomCommander",
     "SideSpec",
     "load_policy_file",
