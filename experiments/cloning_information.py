@@ -35,10 +35,9 @@ from heuristic_gaps import paired_returns
 from result_files import default_results, write_results
 
 from swarm_marl.adversaries import available_strategies
-from swarm_marl.core.dynamics import OMEGA, THETA, V
-from swarm_marl.core.geometry import POSITION, heading_vectors
 from swarm_marl.core.observation_layout import observation_size
 from swarm_marl.engine import SwarmEngagement
+from swarm_marl.engine.observation import group_block
 from swarm_marl.evaluation.intervals import mean_ci
 from swarm_marl.sides import HeuristicCommander
 
@@ -48,31 +47,12 @@ GROUP_FIELDS = 7  # alive fraction, x, y, cos, sin, v / v_max, ω / ω_max
 
 
 def group_motion(engine: SwarmEngagement) -> torch.Tensor:
-    """(B, 7G) per slot of the commander's last decode: what its alive units do now."""
-    cfg, side = engine.config, engine.sides["commander"]
-    groups = cfg.action.max_groups
-    decoded = engine.last_decoded.get("commander")
+    """(B, 7G) per slot of the commander's last decode: what its alive units do now
+    (`observation.groups`' block, computed here so one engine serves both input sets)."""
+    side, decoded = engine.sides["commander"], engine.last_decoded.get("commander")
     if decoded is None:
-        return torch.zeros(engine.num_envs, GROUP_FIELDS * groups)
-    slot = decoded.slots.clamp_min(0)
-    member = torch.nn.functional.one_hot(slot, groups).float()
-    member = member * (side.alive & (decoded.slots >= 0))[..., None].float()  # (B, N, G)
-    size = member.sum(1)  # (B, G)
-    alive = side.alive.float().sum(1, keepdim=True).clamp_min(1.0)
-    state = side.state
-    scale = state.new_tensor([cfg.map.width, cfg.map.height])
-    limits = cfg.dynamics
-    unit = torch.cat(
-        [
-            state[..., POSITION] / scale,
-            heading_vectors(state[..., THETA]),
-            state[..., V, None] / limits.v_max,
-            state[..., OMEGA, None] / limits.omega_max,
-        ],
-        dim=-1,
-    )  # (B, N, 6)
-    mean = (member.transpose(1, 2) @ unit) / size.clamp_min(1.0)[..., None]  # (B, G, 6)
-    return torch.cat([(size / alive)[..., None], mean], dim=-1).flatten(1)
+        return torch.zeros(engine.num_envs, GROUP_FIELDS * engine.config.action.max_groups)
+    return group_block(engine.config, side.state, side.alive, decoded.slots)
 
 
 def features(engine: SwarmEngagement, inputs: str) -> torch.Tensor:
