@@ -6,13 +6,16 @@
 # reward an exit is worth nothing, and fleeing off the map was the learned attackers'
 # best answer. Commander best responses use the main job's recipe (heuristic prior data:
 # behaviour-cloning warm start, prior data in replay, TD3+BC at alpha 0.5; layer-normalised
-# critics), and every best response continues its role's previous one (br_init: latest),
-# so the final commander g006 has trained 4 x 24,000 frames. These are the settings of the
-# runs described in docs/selfplay.md (26-50 minutes on a 2-vCPU VM running other jobs):
-# one of two gave a commander harder to exploit than the main job's; neither matched the
-# heuristic against every scripted attack.
+# critics) with DAgger-style labels (agent.prior.label_online): the heuristic labels every
+# state the best response's collector visits, against the learned attackers too, and the
+# cloning term covers every row of an update batch. Every best response continues its
+# role's previous one (br_init: latest), so the final commander g006 has trained
+# 4 x 24,000 frames. Three seeds of this recipe (docs/selfplay.md; 52-89 minutes each on
+# one thread of a 2-vCPU VM): the strongest of six fresh attackers held g006 to 38.1,
+# 37.3 and 29.0 (the main job's commander: 26.2); against the scripted attacks it is about
+# 2 below the heuristic on five of the six.
 kind: selfplay
-description: PSRO on paper_s1 - Nash meta-solver, scripted anchors, alternating best responses.
+description: PSRO on paper_s1 - Nash meta-solver, scripted anchors, alternating best responses, DAgger labels.
 curriculum: s1_only
 agent: td3_small
 training_overrides:
@@ -24,6 +27,7 @@ role_overrides:
     - agent.prior.source=heuristic
     - agent.prior.frames=16384
     - agent.prior.bc_alpha=0.5
+    - agent.prior.label_online=true
     - agent.prior.pretrain_updates=2000
     - agent.collector.init_random_frames=0
     - agent.network.critic_layer_norm=true

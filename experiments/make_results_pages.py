@@ -212,8 +212,9 @@ TABLES = {
         "Later commander minus earlier one, with the bootstrap interval of the difference.",
     ),
     "robustness/default_recipe.csv": Table(
-        "The default self-play recipe against the main job's commander",
-        "`curricula/selfplay.yaml` as shipped, seed 0 (`swarm-marl selfplay selfplay "
+        "The earlier self-play recipe against the main job's commander",
+        "`curricula/selfplay.yaml` before DAgger labels became its default, seed 0 "
+        "(`swarm-marl selfplay selfplay "
         "--run-dir runs/sp/default_s0`, 49.4 min beside the first commander's check): its "
         "final commander g006 and the main job's commander (`quick`, `td3_prior`, seed 0), "
         "each against six fresh 24k-frame TD3 attackers and the six scripted attacks, 64 "
@@ -241,12 +242,14 @@ TABLES = {
         "processes of three seeds, one thread each), 64 episodes each.",
     ),
     "robustness/selfplay_dagger.csv": Table(
-        "Self-play with DAgger-style labels in the commander's best responses",
-        "g006 of `swarm-marl selfplay experiments/selfplay_dagger.yaml` (seed 0; the heuristic "
-        "labels every state each commander best response's collector visits, against the "
-        "scripted and learned attackers; 89.1 min on one thread beside other jobs), then six "
-        "fresh 24k-frame attackers as above (two processes of three seeds, one thread "
-        "each), 64 episodes each.",
+        "The default self-play recipe (DAgger-style labels), three training seeds",
+        "g006 of `swarm-marl selfplay selfplay --set seed=N` for seeds 0, 1 and 2 (the "
+        "recipe was `experiments/selfplay_dagger.yaml` when measured; the heuristic labels "
+        "every state each commander best response's collector visits, against the scripted "
+        "and learned attackers; 89.1 min for seed 0 beside other jobs, 52.5 and 52.2 min for "
+        "seeds 1 and 2 run side by side, one thread each), then six fresh 24k-frame "
+        "attackers per commander as above (one process per commander, one thread), 64 "
+        "episodes each; the differences are to seed 0.",
     ),
     "robustness/robustness.csv": Table("Robustness check"),
     "heuristic_gaps/gaps.csv": Table(
@@ -263,8 +266,9 @@ TABLES = {
         "mean gap over the six.",
     ),
     "heuristic_gaps/default_recipe.csv": Table(
-        "The default self-play recipe's final commander",
-        "g006 of `curricula/selfplay.yaml` as shipped (seed 0) minus the heuristic, 128 "
+        "The earlier self-play recipe's final commander",
+        "g006 of `curricula/selfplay.yaml` before DAgger labels became its default (seed 0) "
+        "minus the heuristic, 128 "
         "paired episodes per attack (evaluation seeds 12345 and 777), paired bootstrap "
         "intervals (10,000 resamples).",
     ),
@@ -275,10 +279,11 @@ TABLES = {
         "intervals (10,000 resamples).",
     ),
     "heuristic_gaps/selfplay_dagger.csv": Table(
-        "Self-play with DAgger-style labels",
-        "The commander of the self-play DAgger table on the robustness page minus the "
+        "The default self-play recipe (DAgger-style labels), three training seeds",
+        "The three commanders of the DAgger table on the robustness page minus the "
         "heuristic, 128 paired episodes per attack (evaluation seeds 12345 and 777), paired "
-        "bootstrap intervals (10,000 resamples).",
+        "bootstrap intervals (10,000 resamples); pooled over the seeds: two-stage bootstrap "
+        "(seeds, then episodes).",
     ),
     "heuristic_gaps/observation.csv": Table(
         "The heuristic held to the commander's observation",
