@@ -293,6 +293,27 @@ TABLES = {
         "chase. 128 paired episodes per attack (evaluation seeds 12345 and 777), paired "
         "bootstrap intervals (10,000 resamples).",
     ),
+    "heuristic_gaps/main_job.csv": Table(
+        "The main job's commander, three training seeds",
+        "`swarm-marl train quick --agent td3_prior --seeds 3` (one thread, beside the run "
+        "of the next table) minus the heuristic, 128 paired episodes per attack "
+        "(evaluation seeds 12345 and 777), paired bootstrap intervals (10,000 resamples); "
+        "pooled over the seeds: two-stage bootstrap (seeds, then episodes).",
+    ),
+    "heuristic_gaps/main_job_groups.csv": Table(
+        "The main job with the groups observation, three training seeds",
+        "The same with `experiments/quick_groups.yaml` (`observation.groups=true` in both "
+        "stages), trained side by side with the previous table's runs and evaluated with "
+        "`--set observation.groups=true`.",
+    ),
+    "heuristic_gaps/cloning.csv": Table(
+        "Cloning the heuristic with and without the groups observation",
+        "`experiments/cloning_information.py --rounds 2 --steps 3000 --envs 16`: an MLP "
+        "(2 x 256) fitted to the heuristic's actions from the commander's observation, or "
+        "the observation and the groups block, then two DAgger rounds; held-out mean "
+        "squared error on the heuristic's own episodes, and the clone minus the heuristic "
+        "on 128 paired episodes per attack, per fit seed.",
+    ),
     "heuristic_gaps/heuristic_gaps.csv": Table("Heuristic gaps"),
     "learner/bench_train.csv": Table(
         "TD3 updates per second, quiet and contended",
