@@ -238,7 +238,7 @@ class SwarmObserver:
                 own_motion=own.motion.flatten(1),
                 other_motion=other.motion.flatten(1),
             )
-        if "own_groups" in self.layout:  # the engine writes it (`write_groups`)
+        if "own_groups" in self.layout:  # zeros here: the engine fills it in
             width = self.layout["own_groups"].stop - self.layout["own_groups"].start
             parts["own_groups"] = own.motion.new_zeros(own.motion.shape[0], width)
         vector = torch.cat([parts[name] for name in self.layout], dim=1).to(torch.float32)
