@@ -31,7 +31,9 @@ def test_it_holds_the_moments_of_the_last_decodes_groups(backend):
     engine.observe()
     assert (block(engine) == 0).all()  # no decode yet in this episode
     heuristic = HeuristicCommander()
-    for _ in range(3):
+    engine.step(heuristic(engine))  # the step's own decode, not the one before it
+    torch.testing.assert_close(block(engine)[..., 0].sum(1), torch.ones(3))
+    for _ in range(2):
         engine.step(heuristic(engine))
     groups = block(engine)
     side, slots = engine.sides["commander"], engine.last_decoded["commander"].slots
