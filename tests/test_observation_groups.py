@@ -76,3 +76,16 @@ def test_both_backends_observe_the_same_groups():
 def test_the_parallel_env_with_groups_passes_the_pettingzoo_checks():
     env = swarm_engagement_v0.parallel_env(scenario="paper_s1", overrides=GROUPS)
     parallel_api_test(env, num_cycles=60)
+
+
+def test_the_torchrl_and_gymnasium_views_with_groups_pass_their_checkers():
+    from gymnasium.utils.env_checker import check_env
+    from torchrl.envs.utils import check_env_specs
+
+    import swarm_marl
+    from swarm_marl.views.gymnasium_env import CommanderEnv
+
+    env = swarm_marl.make_torchrl_env(num_envs=2, overrides=GROUPS, seed=0)
+    check_env_specs(env)
+    assert env.observation_spec["commander", "observation"].shape[-1] == 98
+    check_env(CommanderEnv(overrides=GROUPS), skip_render_check=True)
