@@ -306,6 +306,12 @@ TABLES = {
         "stages), trained side by side with the previous table's runs and evaluated with "
         "`--set observation.groups=true`.",
     ),
+    "heuristic_gaps/selfplay_groups.csv": Table(
+        "The default self-play recipe with the groups observation, one seed",
+        "g006 of `swarm-marl selfplay experiments/selfplay_groups.yaml` (seed 0, one thread, "
+        "beside the test suite for part of its run) minus the heuristic, evaluated with "
+        "`--set observation.groups=true`, 128 paired episodes per attack.",
+    ),
     "heuristic_gaps/cloning.csv": Table(
         "Cloning the heuristic with and without the groups observation",
         "`experiments/cloning_information.py --rounds 2 --steps 3000 --envs 16`: an MLP "
